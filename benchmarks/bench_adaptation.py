@@ -20,10 +20,11 @@ from facecast.adaptation.aqos import compute_aqos
 from facecast.adaptation.context import PROFILES, read_context
 from facecast.adaptation.decision import aqos_from_xml, aqos_to_xml
 from facecast.adaptation.engine import adapt
-from facecast.adaptation.loa import LEVELS, reduce_to_loa
+from facecast.adaptation.loa import reduce_to_loa
 from facecast.codec.fba.scalable import decode_scalable, encode_scalable
 from facecast.codec.gbsd import gbsd_bytes
 from facecast.model.fap_sequence import FapSequence
+from facecast.mpeg4.loa import LEVELS
 
 _FULL = read_context("pc")
 

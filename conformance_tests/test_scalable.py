@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 from lxml import etree
 
-from facecast.adaptation.loa import LEVELS, loa_mask
 from facecast.codec.fap_text import read_fap
 from facecast.codec.fba.decoder import decode_fba
 from facecast.codec.fba.encoder import encode_fba
 from facecast.codec.fba.scalable import MAGIC, decode_scalable, encode_scalable
 from facecast.codec.gbsd import GBSD_NS, Parameter, Unit, gbsd_bytes
 from facecast.model.fap_sequence import FapSequence
+from facecast.mpeg4.loa import LEVELS, loa_mask
 
 SCHEMAS = Path(__file__).resolve().parents[1] / "facecast" / "schemas"
 XFACE = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "fap" / "xface"

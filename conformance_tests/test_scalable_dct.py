@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 
 from conformance_tests.test_dct import read, sequences, xface
 from conformance_tests.test_scalable import _adapt, base_layer_only
-from facecast.adaptation.loa import LEVELS, loa_mask
 from facecast.codec.fba import BitstreamError, dct
 from facecast.codec.fba.scalable import (
     _ENTRY,
@@ -25,6 +24,7 @@ from facecast.codec.fba.scalable import (
 )
 from facecast.codec.gbsd import Unit
 from facecast.model.fap_sequence import FapSequence
+from facecast.mpeg4.loa import LEVELS, loa_mask
 
 
 def check_within_bound(seq: FapSequence, out: FapSequence, q: int) -> None:

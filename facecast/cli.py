@@ -125,7 +125,7 @@ def _info_gbsd(path: Path) -> list[str]:
     from collections import Counter
 
     from facecast.codec.gbsd import GBSD_NS, GBSD_NS_2003
-    from facecast.codec.xml_safety import parse_xml_bytes
+    from facecast.xml_safety import parse_xml_bytes
 
     try:
         data = path.read_bytes()
@@ -486,7 +486,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from facecast.adaptation.context import PROFILES
     from facecast.adaptation.decision import aqos_to_xml
     from facecast.adaptation.engine import adapt
-    from facecast.adaptation.loa import ADAPTABLE, REGIONS
     from facecast.animation.fat import build_fat
     from facecast.codec.face_xml import face_to_xml
     from facecast.codec.fap_text import format_fap
@@ -496,6 +495,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from facecast.fileio import write_bytes_atomic, write_text_atomic
     from facecast.model.default_face import default_face
     from facecast.model.demo_animation import demo_animation
+    from facecast.mpeg4.loa import ADAPTABLE, REGIONS
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

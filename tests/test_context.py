@@ -20,8 +20,8 @@ from facecast.adaptation.context import (
     read_context,
     ued_schema,
 )
-from facecast.adaptation.loa import REGIONS
 from facecast.errors import FacecastError, FileLocatedError
+from facecast.mpeg4.loa import REGIONS
 
 REPO = Path(__file__).resolve().parents[1]
 SCHEMAS = REPO / "facecast" / "schemas"

@@ -22,7 +22,6 @@ from facecast.codec.face_xml import (
     reference_problem,
     write_face,
 )
-from facecast.codec.xml_safety import parse_xml_bytes
 from facecast.errors import FacecastError, FaceDefinitionError
 from facecast.model import (
     FaceDefMesh,
@@ -33,6 +32,7 @@ from facecast.model import (
     Mesh,
 )
 from facecast.mpeg4.feature_points import FEATURE_POINT_IDS
+from facecast.xml_safety import parse_xml_bytes
 
 NS = "{" + NAMESPACE + "}"
 #: The points the FAPU need.

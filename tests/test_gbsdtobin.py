@@ -23,8 +23,8 @@ from lxml import etree
 
 from facecast.adaptation.gbsdtobin import GbsdToBinError, gbsd_to_bin, resolve_addresses
 from facecast.codec.gbsd import GBSD_NS, GBSD_NS_2003
-from facecast.codec.xml_safety import load_schema
 from facecast.errors import FacecastError, FileLocatedError
+from facecast.xml_safety import load_schema
 
 COUNT, FLAGS, SESSION, CRC = 4, 0b0101, 0x0BADF00D, 0xC0DE
 #: (valid, channel, reading, reading width) of P0..P3

@@ -7,18 +7,11 @@ import re
 import numpy as np
 import pytest
 
-from facecast.adaptation.loa import (
-    LEVELS,
-    carried_by,
-    fap_level,
-    fap_region,
-    layer_faps,
-    loa_mask,
-    reduce_to_loa,
-)
+from facecast.adaptation.loa import reduce_to_loa
 from facecast.errors import FacecastError
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4 import fap
+from facecast.mpeg4.loa import LEVELS, carried_by, fap_level, fap_region, layer_faps, loa_mask
 from tests.conftest import shared_path
 
 # Table 12.1 (copied from the sheet): FAPs per region at high, medium, low, very low.

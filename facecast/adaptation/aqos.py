@@ -30,7 +30,6 @@ from facecast.adaptation.decision import (
     Pin,
     StackFunction,
 )
-from facecast.adaptation.loa import ADAPTABLE, LEVELS, REGIONS, loa_mask
 from facecast.codec.fba.scalable import (
     _ENTRY,
     _HEAD,
@@ -42,6 +41,7 @@ from facecast.codec.fba.scalable import (
 )
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import QUANT_STEPS
+from facecast.mpeg4.loa import ADAPTABLE, LEVELS, REGIONS, loa_mask, region_faps
 
 _QP = np.asarray(QUANT_STEPS, dtype=np.float64)
 #: Weight of a region of interest in QUALITY (other regions weigh 1).
@@ -124,12 +124,12 @@ def compute_aqos(data: bytes, path=None) -> Aqos:
             * 8 / duration
         fixed["COST"][j] = sum(layer_cost(lay) for lay in chosen)
         if half:
-            fixed["DIST"][j] = half_dist[_region_faps(4) | _region_faps(-1)].sum()
-    fixed["ENERGY"][:] = energy[_region_faps(4) | _region_faps(-1)].sum()
+            fixed["DIST"][j] = half_dist[region_faps(4) | region_faps(-1)].sum()
+    fixed["ENERGY"][:] = energy[region_faps(4) | region_faps(-1)].sum()
     modules.append(LookUpTable("fixed", ("FPS",), {f"{k}_fixed": v for k, v in fixed.items()}))
     for r in ADAPTABLE:
         name = REGIONS[r]
-        faps = _region_faps(r)
+        faps = region_faps(r)
         tables = {k: np.zeros((len(LEVELS), len(fps_values)))
                   for k in ("BITRATE", "COST", "DIST", "ENERGY")}
         for level in range(len(LEVELS)):
@@ -168,7 +168,3 @@ def compute_aqos(data: bytes, path=None) -> Aqos:
     return Aqos(pins, modules, attributes)
 
 
-def _region_faps(region: int) -> np.ndarray:
-    from facecast.adaptation.loa import _table
-
-    return _table()[0] == region

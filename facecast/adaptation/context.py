@@ -25,9 +25,9 @@ from types import MappingProxyType
 
 from lxml import etree
 
-from facecast.adaptation.loa import REGIONS, region_number
-from facecast.codec.xml_safety import error_summary, load_schema, parse_xml_bytes, schema_errors
 from facecast.errors import FacecastError, FileLocatedError
+from facecast.mpeg4.loa import REGIONS, region_number
+from facecast.xml_safety import error_summary, load_schema, parse_xml_bytes, schema_errors
 
 __all__ = [
     "DIA_NS",

@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from lxml import etree
 
-from facecast.codec.xml_safety import load_schema, parse_xml_bytes, schema_errors
 from facecast.errors import FileLocatedError
+from facecast.xml_safety import load_schema, parse_xml_bytes, schema_errors
 
 DIA_NS = "urn:mpeg:mpeg21:2003:01-DIA-NS"
 XSI_NS = "http://www.w3.org/2001/XMLSchema-instance"

@@ -18,11 +18,11 @@ from lxml import etree
 
 from facecast.adaptation import decision as dec
 from facecast.adaptation.gbsdtobin import GbsdToBinError, gbsd_to_bin, rebase, resolve_addresses
-from facecast.adaptation.loa import ADAPTABLE, LEVELS, REGIONS, level_index, region_number
 from facecast.adaptation.transform import package_stylesheet, run_stylesheet, user_stylesheet
 from facecast.codec.gbsd import GBSD_NS, GBSD_NS_2003
-from facecast.codec.xml_safety import load_schema, parse_xml_bytes, schema_errors
 from facecast.errors import FacecastError, FileLocatedError
+from facecast.mpeg4.loa import ADAPTABLE, LEVELS, REGIONS, level_index, region_number
+from facecast.xml_safety import load_schema, parse_xml_bytes, schema_errors
 
 #: The packaged stylesheet for each family of syntactical labels (prefix of the first unit's).
 STYLESHEETS = {":FBA:Scalable:": "fba-scalable.xsl"}

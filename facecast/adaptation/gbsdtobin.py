@@ -22,8 +22,8 @@ from dataclasses import dataclass
 from lxml import etree
 
 from facecast.codec.gbsd import BS1_NS, DIA_NS, GBSD_NS, GBSD_NS_2003, XSI_NS
-from facecast.codec.xml_safety import parse_xml_bytes
 from facecast.errors import FileLocatedError
+from facecast.xml_safety import parse_xml_bytes
 
 __all__ = ["GbsdToBinError", "gbsd_to_bin", "resolve_addresses"]
 

@@ -18,8 +18,8 @@ from pathlib import Path
 
 from lxml import etree
 
-from facecast.codec.xml_safety import parse_xml_bytes
 from facecast.errors import FileLocatedError
+from facecast.xml_safety import parse_xml_bytes
 
 XSL_NS = "http://www.w3.org/1999/XSL/Transform"
 _DOCUMENT_CALL = re.compile(r"(^|[^\w.-])document\s*\(")

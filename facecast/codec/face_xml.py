@@ -12,7 +12,6 @@ import numpy as np
 from lxml import etree
 
 from facecast.codec.mesh_files import MESH_SUFFIXES, MeshFileError, load_mesh_arrays
-from facecast.codec.xml_safety import load_schema, parse_xml_bytes, schema_errors
 from facecast.errors import FacecastError, FaceDefinitionError
 from facecast.fileio import atomic_output, write_bytes_atomic
 from facecast.model.face_model import (
@@ -25,6 +24,7 @@ from facecast.model.face_model import (
 )
 from facecast.mpeg4.fapu import Fapu, fapu_from_points
 from facecast.mpeg4.visemes import EXPRESSION_SELECT_MAX, VISEME_SELECT_MAX
+from facecast.xml_safety import load_schema, parse_xml_bytes, schema_errors
 
 __all__ = [
     "FACE_DEFINITION_SUFFIX",

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 
 from lxml import etree
 
-from facecast.codec.xml_safety import load_schema, schema_errors
 from facecast.errors import FacecastError
 from facecast.fileio import write_bytes_atomic
+from facecast.xml_safety import load_schema, schema_errors
 
 DIA_NS = "urn:mpeg:mpeg21:2003:01-DIA-NS"
 GBSD_NS = "urn:mpeg:mpeg21:2003:01-DIA-gBSD-NS"

@@ -9,6 +9,6 @@ from importlib import resources
 
 @cache
 def rows(name: str) -> tuple[dict[str, str], ...]:
-    """Rows of the packaged table ``data/<name>.csv`` as dictionaries of strings."""
+    """Rows of the packaged table ``data/<name>.csv`` as dictionaries (``#`` lines are comments)."""
     text = resources.files("facecast.mpeg4").joinpath("data", f"{name}.csv").read_text("utf-8")
-    return tuple(csv.DictReader(text.splitlines()))
+    return tuple(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))

@@ -900,7 +900,7 @@ def build_face2d(face: FaceModel, width: int = DEFAULT_SIZE[0], height: int = DE
 
 def face2d_xml_schema():
     """The compiled XSD of the 2D face file (imports face_definition.xsd)."""
-    from facecast.codec.xml_safety import load_schema
+    from facecast.xml_safety import load_schema
 
     return load_schema("facecast.schemas", _SCHEMA_RESOURCE)
 
@@ -918,7 +918,7 @@ def _tree(face2d: Face2D, names: Mapping[str, str]):
     from lxml import etree
 
     from facecast.codec.face_xml import face_to_xml
-    from facecast.codec.xml_safety import hardened_parser
+    from facecast.xml_safety import hardened_parser
 
     root = etree.Element(_NS + "Face2D", nsmap={None: FACE2D_NAMESPACE})
     root.set("version", FACE2D_VERSION)
@@ -949,7 +949,7 @@ def face2d_to_xml(face2d: Face2D, stem: str = "face2d") -> bytes:
     """The 2D face file as validated UTF-8 bytes; its layers are named STEM.ROLE.png."""
     from lxml import etree
 
-    from facecast.codec.xml_safety import schema_errors
+    from facecast.xml_safety import schema_errors
 
     try:
         root = _tree(face2d, _image_names(face2d, stem))
@@ -1064,8 +1064,8 @@ def face2d_from_xml(data: bytes, path: str | os.PathLike | None = None, *,
     folder), and must stay inside it."""
     from lxml import etree
 
-    from facecast.codec.xml_safety import parse_xml_bytes, schema_errors, validate
     from facecast.player.camera import Camera
+    from facecast.xml_safety import parse_xml_bytes, schema_errors, validate
 
     root = parse_xml_bytes(data, path, FaceDefinitionError,
                            f"a 2D face file ({_EXPECTED_ROOT})").getroot()

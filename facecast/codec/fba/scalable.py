@@ -79,7 +79,6 @@ from fractions import Fraction
 
 import numpy as np
 
-from facecast.adaptation.loa import LEVELS, REGIONS, layer_faps
 from facecast.codec.fba import dct
 from facecast.codec.fba.arith import EMULATION, TRUNCATED, decode_segment, reset_models
 from facecast.codec.fba.arith_encode import encode_segment
@@ -87,6 +86,7 @@ from facecast.codec.gbsd import Parameter, Unit
 from facecast.errors import BitstreamError
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import NUM_FAPS, QUANT_STEPS
+from facecast.mpeg4.loa import LEVELS, REGIONS, layer_faps
 from facecast.mpeg4.visemes import (
     BLEND_MAX,
     EXPRESSION_SELECT_MAX,
