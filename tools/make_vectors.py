@@ -2,10 +2,12 @@
 
 Each NAME.fba comes with NAME.expected.fap, the values a conforming decoder must read from it.
 Run only when the encoder changes on purpose: python tools/make_vectors.py
+(``--out DIR`` writes them elsewhere, for tools/check_outputs.py).
 """
 
 from __future__ import annotations
 
+import argparse
 import warnings
 from pathlib import Path
 
@@ -43,6 +45,9 @@ def wide_ranges() -> FapSequence:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description="Write facecast's own reference streams.")
+    parser.add_argument("--out", type=Path, default=OUT, help="folder (default: the vectors)")
+    out = parser.parse_args().out
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         anger = read_fap(SHARED / "fap" / "xface" / "anger.fap")[:40]
@@ -54,8 +59,8 @@ def main() -> None:
         "anger40-dct-q2-i16": encode_fba(anger, fap_quant=2, intra_period=16, coding="dct"),
     }
     for name, data in cases.items():
-        write_bytes_atomic(OUT / f"{name}.fba", data)
-        write_fap(decode_fba(data), OUT / f"{name}.expected.fap")
+        write_bytes_atomic(out / f"{name}.fba", data)
+        write_fap(decode_fba(data), out / f"{name}.expected.fap")
         print(f"wrote {name}.fba ({len(data)} bytes)")
 
 
