@@ -47,6 +47,7 @@ def manifest(folder: Path) -> dict[str, str]:
             data = path.read_bytes()
             entry = f"{hashlib.sha256(data).hexdigest()} {len(data)}"
         out[path.relative_to(folder).as_posix()] = entry
+    return out
 
 
 def snapshot(folder: Path) -> None:
