@@ -131,8 +131,9 @@ def parse_fap(data: bytes | str, path: str | os.PathLike | None = None) -> FapSe
         warnings.warn(FapFormatWarning(
             f"{path or '<input>'}:{content[0] + 1}: the header announces {header_frames} frames "
             f"but the file holds {n}"), stacklevel=2)
-    return FapSequence._adopt(values, mask, fps, name, visemes=visemes, expressions=expressions,
-                              frame_numbers=frame_numbers, version=version)
+    return FapSequence.from_checked_arrays(values, mask, fps, name, visemes=visemes,
+                                           expressions=expressions,
+                                           frame_numbers=frame_numbers, version=version)
 
 
 class _LineNumbers:

@@ -94,15 +94,21 @@ class FapSequence:
         self.version = str(version)
 
     @classmethod
-    def _adopt(cls, values: np.ndarray, mask: np.ndarray, fps: float, name: str, *,
-               visemes: np.ndarray, expressions: np.ndarray, frame_numbers: np.ndarray,
-               version: str) -> FapSequence:
-        """A sequence that takes ownership of arrays already checked by a reader (no copies)."""
+    def from_checked_arrays(cls, values: np.ndarray, mask: np.ndarray, fps: float, name: str, *,
+                            visemes: np.ndarray, expressions: np.ndarray,
+                            frame_numbers: np.ndarray, version: str) -> FapSequence:
+        """A sequence owning arrays a reader has already checked (no copies, no validation).
+
+        For decoders and parsers only: the arrays must have the shapes and dtypes the
+        constructor would give them; anything else should call ``FapSequence(...)``.
+        """
         self = cls.__new__(cls)
         self.values, self.mask = values, mask
         self.visemes, self.expressions, self.frame_numbers = visemes, expressions, frame_numbers
         self.fps, self.name, self.version = float(fps), _clean_name(name), str(version)
         return self
+
+    _adopt = from_checked_arrays  # until the FBA decoder is moved over
 
     # ------------------------------------------------------------------ basics
     @classmethod
