@@ -1,0 +1,42 @@
+"""Optional dependencies: a missing extra is one clear line naming the pip command."""
+
+from __future__ import annotations
+
+import sys
+
+import pytest
+
+from facecast.errors import FacecastError
+from facecast.extras import EXTRAS, MissingExtraError, require
+
+
+@pytest.mark.parametrize("module, extra", [("aiohttp", "server"), ("pygame", "window"),
+                                           ("aiohttp.web", "server")])
+def test_a_missing_extra_names_its_pip_command(monkeypatch, module, extra):
+    for name in [m for m in sys.modules if m.startswith(module.split(".")[0] + ".")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, module.split(".")[0], None)
+    with pytest.raises(MissingExtraError) as info:
+        require(module)
+    assert isinstance(info.value, FacecastError)
+    assert f'pip install "facecast[{extra}]"' in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_an_installed_extra_is_returned():
+    import json
+
+    assert require("json") is json
+
+
+def test_every_extra_is_declared_in_pyproject():
+    import tomllib
+    from pathlib import Path
+
+    project = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    extras = project["project"]["optional-dependencies"]
+    for module, (extra, _feature) in EXTRAS.items():
+        assert any(req.startswith(module) for req in extras[extra]), (module, extra)
+        assert any("facecast[" in req and extra in req for req in extras["test"]), extra
+    core = " ".join(project["project"]["dependencies"])
+    assert not any(module in core for module in EXTRAS)
