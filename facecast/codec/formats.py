@@ -1,0 +1,287 @@
+"""The file-format registry: for each kind of file, one place that sniffs, loads and describes it.
+
+A :class:`FileFormat` says how to recognise a file from its first bytes (and, failing that, its
+name), how to load it and how to describe it. Each layer lists the formats it owns
+(:data:`CODEC_FORMATS` here, ``ADAPTATION_FORMATS`` in facecast.adaptation.formats,
+``PLAYER_FORMATS`` in facecast.player.formats), and a :class:`FormatRegistry` is an immutable
+table built from such lists by whoever needs one. Files facecast only recognises (videos,
+pictures, web pages) are listed too, so that a wrong file is called by its real name.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from facecast.errors import FacecastError
+
+#: How many leading bytes a sniffer sees.
+HEAD_BYTES = 8192
+
+Sniffer = Callable[[bytes], bool]
+Loader = Callable[[Path], Any]
+Describer = Callable[[Path], list[tuple[str, str]]]
+
+
+class WrongFormatError(FacecastError):
+    """A file of another kind than the one expected (named by what it really is)."""
+
+
+@dataclass(frozen=True)
+class FileFormat:
+    """One kind of file: its name, title, file name endings, sniffer, loader and describer."""
+
+    name: str
+    title: str
+    suffixes: tuple[str, ...]
+    sniff: Sniffer
+    load: Loader | None = None
+    describe: Describer | None = None
+    #: True for files facecast writes and reads; False for those it only recognises.
+    native: bool = True
+
+    def matches_name(self, path: str | os.PathLike) -> bool:
+        """Whether the file name ends with one of the format's suffixes."""
+        name = os.fspath(path).lower()
+        return any(name.endswith(s) for s in self.suffixes)
+
+
+# ---------------------------------------------------------------------------------- sniffing
+_XML_PROLOGUE = re.compile(rb"\s*(?:<\?xml[^>]*\?>\s*)?(?:<!--.*?-->\s*|<\?[^>]*\?>\s*)*",
+                           re.S)
+_ROOT_TAG = re.compile(rb"<([A-Za-z_][\w.\-]*:)?([A-Za-z_][\w.\-]*)")
+_XSI_TYPE = re.compile(rb"""xsi:type\s*=\s*["'](?:[\w.\-]+:)?([\w.\-]+)["']""")
+_FAP_HEADER = re.compile(rb"[ \t]*\d+(?:\.\d+)*[ \t]+\S.*?[ \t]+[0-9.]+[ \t]+\d+[ \t]*\r?$",
+                         re.M)
+
+
+def xml_root(head: bytes) -> str | None:
+    """The local name of the root element of an XML document's first bytes, if it is XML."""
+    body = head[3:] if head.startswith(b"\xef\xbb\xbf") else head
+    match = _XML_PROLOGUE.match(body)
+    rest = body[match.end():] if match else body
+    if rest.startswith(b"<!DOCTYPE"):
+        rest = rest[rest.find(b">") + 1:].lstrip()
+    tag = _ROOT_TAG.match(rest)
+    return tag.group(2).decode("ascii") if tag else None
+
+
+def xsi_types(head: bytes) -> list[str]:
+    """The xsi:type values (without prefix) among an XML document's first bytes."""
+    return [m.decode("ascii") for m in _XSI_TYPE.findall(head)]
+
+
+def dia_description(head: bytes, xsi_type: str) -> bool:
+    """An MPEG-21 DIA document whose first description has the given xsi:type."""
+    if xml_root(head) != "DIA":
+        return False
+    types = xsi_types(head)
+    return bool(types) and types[0] == xsi_type
+
+
+def looks_like_fap(head: bytes) -> bool:
+    """An ASCII .fap file: text whose first line that is not a comment is a FAP header."""
+    if b"\x00" in head:
+        return False
+    for line in head.splitlines():
+        stripped = line.strip()
+        if not stripped or stripped.startswith(b"#"):
+            continue
+        body = stripped[3:] if stripped.startswith(b"\xef\xbb\xbf") else stripped
+        return bool(_FAP_HEADER.fullmatch(body))
+    return False
+
+
+FBA_STARTS = (b"\x00\x00\x01\xba", b"\x00\x00\x01\x01", b"\x00\x00\x01\xb2FCS")
+
+
+def _fba(head: bytes) -> bool:
+    return head.startswith(FBA_STARTS)
+
+
+def _face_definition(head: bytes) -> bool:
+    return xml_root(head) == "FaceDefinition"
+
+
+def _gbsd(head: bytes) -> bool:
+    return dia_description(head, "gBSDType")
+
+
+def _mesh(head: bytes) -> bool:
+    if head.startswith((b"glTF", b"ply\n", b"ply\r\n")):
+        return True
+    text = head.lstrip()
+    return text.startswith(b"{") and b'"asset"' in head
+
+
+def _never(head: bytes) -> bool:
+    return False
+
+
+def _mp4(head: bytes) -> bool:
+    return head[4:8] == b"ftyp"
+
+
+def _webm(head: bytes) -> bool:
+    return head.startswith(b"\x1a\x45\xdf\xa3")
+
+
+def _png(head: bytes) -> bool:
+    return head.startswith(b"\x89PNG\r\n\x1a\n")
+
+
+def _jpeg(head: bytes) -> bool:
+    return head.startswith(b"\xff\xd8\xff")
+
+
+def _svg(head: bytes) -> bool:
+    return xml_root(head) == "svg"
+
+
+def _html(head: bytes) -> bool:
+    start = head.lstrip()[:64].lower()
+    return start.startswith((b"<!doctype html", b"<html"))
+
+
+def _wav(head: bytes) -> bool:
+    return head.startswith(b"RIFF") and head[8:12] == b"WAVE"
+
+
+# ---------------------------------------------------------------------------------- loaders
+def _load_fap(path: Path):
+    from facecast.codec.fap_text import read_fap
+
+    return read_fap(path)
+
+
+def _load_fba(path: Path):
+    from facecast.codec.fba import read_fba
+
+    return read_fba(path)
+
+
+def _load_face(path: Path):
+    from facecast.codec.face_xml import read_face
+
+    return read_face(path)
+
+
+def _load_mesh(path: Path):
+    from facecast.codec.mesh_files import load_meshes
+
+    return load_meshes(path)
+
+
+def _load_gbsd(path: Path):
+    from facecast.xml_safety import parse_xml_bytes
+
+    return parse_xml_bytes(path.read_bytes(), path, what="gBSD")
+
+
+CODEC_FORMATS: tuple[FileFormat, ...] = (
+    FileFormat("fba", "MPEG-4 FAP bitstream (FBA)", (".fba",), _fba, _load_fba),
+    FileFormat("fap", "ASCII FAP animation", (".fap",), looks_like_fap, _load_fap),
+    FileFormat("face", "face definition (FDP)", (".xml",), _face_definition, _load_face),
+    FileFormat("gbsd", "MPEG-21 gBSD (bitstream syntax description)", (".gbsd.xml",), _gbsd,
+               _load_gbsd),
+    FileFormat("mesh", "mesh file", (".obj", ".ply", ".gltf", ".glb", ".stl", ".off"), _mesh,
+               _load_mesh),
+    FileFormat("mp4", "MP4 video", (".mp4", ".m4v", ".mov"), _mp4, native=False),
+    FileFormat("webm", "WebM video", (".webm",), _webm, native=False),
+    FileFormat("png", "PNG picture", (".png",), _png, native=False),
+    FileFormat("jpeg", "JPEG picture", (".jpg", ".jpeg"), _jpeg, native=False),
+    FileFormat("svg", "SVG picture", (".svg",), _svg, native=False),
+    FileFormat("html", "web page (HTML)", (".html", ".htm"), _html, native=False),
+    FileFormat("wav", "WAV sound", (".wav",), _wav, native=False),
+)
+
+
+# ---------------------------------------------------------------------------------- registry
+def read_head(path: str | os.PathLike, size: int = HEAD_BYTES) -> bytes:
+    """The first bytes of a file, with a clear error naming it when it cannot be read."""
+    try:
+        with open(path, "rb") as handle:
+            return handle.read(size)
+    except IsADirectoryError:
+        raise FacecastError(f"{os.fspath(path)}: is a folder, not a file") from None
+    except FileNotFoundError:
+        raise FacecastError(f"{os.fspath(path)}: no such file") from None
+    except OSError as exc:
+        raise FacecastError(f"{os.fspath(path)}: cannot read: {exc.strerror or exc}") from None
+
+
+class FormatRegistry:
+    """An immutable table of file formats that identifies, loads and describes files."""
+
+    def __init__(self, formats: Iterable[FileFormat]) -> None:
+        self.formats: tuple[FileFormat, ...] = tuple(formats)
+        names = [f.name for f in self.formats]
+        if len(set(names)) != len(names):
+            raise ValueError(f"format names must be unique: {names}")
+        self._by_name = {f.name: f for f in self.formats}
+
+    def __getitem__(self, name: str) -> FileFormat:
+        return self._by_name[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._by_name
+
+    def identify_bytes(self, head: bytes, name: str | os.PathLike = "") -> FileFormat | None:
+        """The format of a file from its first bytes, else from its name; None if unknown."""
+        for fmt in self.formats:
+            if fmt.sniff(head):
+                return fmt
+        # longest suffix first, so that .gbsd.xml wins over .xml
+        by_suffix = sorted(((s, f) for f in self.formats for s in f.suffixes),
+                           key=lambda sf: -len(sf[0]))
+        lowered = os.fspath(name).lower()
+        for suffix, fmt in by_suffix:
+            if lowered.endswith(suffix):
+                return fmt
+        return None
+
+    def identify(self, path: str | os.PathLike) -> FileFormat | None:
+        """The format of a file on disk; None if unknown."""
+        return self.identify_bytes(read_head(path), path)
+
+    def expect(self, path: str | os.PathLike, *names: str, reader: str | None = None,
+               hint: dict[str, str] | None = None) -> FileFormat:
+        """The file's format if it is one of ``names``, else a WrongFormatError naming it.
+
+        ``reader`` words what refuses the file ("encode"); ``hint`` maps a found format to a
+        suggestion ("decode" for an .fba given to encode).
+        """
+        found = self.identify(path)
+        if found is not None and found.name in names:
+            return found
+        wanted = " or ".join(self._wanted(n) for n in names)
+        who = f"{reader} reads {wanted}" if reader else f"expected {wanted}"
+        if found is None:
+            raise WrongFormatError(f"{os.fspath(path)}: not a file facecast knows; {who}")
+        advice = f" (did you mean {hint[found.name]}?)" if hint and found.name in hint else ""
+        raise WrongFormatError(f"{os.fspath(path)} is {_article(found.title)}; {who}{advice}")
+
+    def load(self, path: str | os.PathLike, *names: str, reader: str | None = None,
+             hint: dict[str, str] | None = None) -> Any:
+        """Load a file of one of the given formats (any loadable one if none is given)."""
+        names = names or tuple(f.name for f in self.formats if f.load is not None)
+        fmt = self.expect(path, *names, reader=reader, hint=hint)
+        if fmt.load is None:
+            raise WrongFormatError(f"{os.fspath(path)}: facecast cannot read {fmt.title} files")
+        return fmt.load(Path(path))
+
+    def _wanted(self, name: str) -> str:
+        fmt = self._by_name.get(name)
+        if fmt is None:
+            return name
+        return f"{fmt.title} ({', '.join(fmt.suffixes)})"
+
+
+def _article(title: str) -> str:
+    return ("an " if title[:1].lower() in "aeiou" or title.startswith(("MPEG", "FBA", "SVG",
+                                                                       "MP4", "HTML"))
+            else "a ") + title
