@@ -1,7 +1,8 @@
 """The MPEG-21 DIA adaptation engine: context -> decision -> XSLT on the gBSD -> gBSDtoBin.
 
-The engine never decodes the stream. It reads the device's usage environment, lets the
-optimiser choose on the stream's AQoS (shipped beside it by the encoder) under the UCD, runs
+The engine decodes no FAP value when the stream's AQoS is given (the encoder writes it beside
+the stream); given none, it measures one on the stream, which decodes it once. It reads the
+device's usage environment, lets the optimiser choose on the AQoS under the UCD, runs
 the stylesheet the gBSD's first unit asks for with the decision as parameters, and rebuilds the
 adapted bitstream from the transformed description and the original bytes. The adapted
 stream's own gBSD is the transformed one with every unit moved to where gBSDtoBin put it.

@@ -1,7 +1,8 @@
 """Feature point influence on a mesh, after Garchery et al. 12.3.2: surface distance, the
 perpendicular-plane elimination, and the weights (12.1) and (12.2).
 
-Reading of the chapter used here (its Fig. 12.1 is not available; see docs/fat.md):
+Reading of the chapter used here (its Fig. 12.1 is not available; see docs/animation.md,
+"How the tables are built"):
 
 * the distance between two vertices is the shortest path along mesh edges;
 * the influencing feature points of a vertex P are found by taking the closest candidate F,
