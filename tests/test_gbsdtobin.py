@@ -611,3 +611,29 @@ def test_the_shipped_writer_output_is_read(tmp_path):
                       Unit(":SP:Body", 8, 10, "body")], bitstream_uri=str(tmp_path / "x.bin"))
     assert gbsd_to_bin(doc, STREAM) == pack(header(count=3, flags=5) + packets(0, 1, 2, 3)
                                             + PAD + TRAILER)
+
+
+def test_the_widest_values_at_an_unaligned_position():
+    doc = gbsd(f"""\
+<gBSDUnit syntacticalLabel="t" addressUnit="bit" start="0" length="3">
+  {param("a", 3, "bs1:b3", 5)}
+</gBSDUnit>
+<gBSDUnit syntacticalLabel="w" start="0" length="24">
+  {param("u64", 8, "xs:unsignedLong", 2**64 - 1)}
+  {param("i64", 8, "xs:long", -2**63)}
+  {param("i32", 4, "xs:int", -1)}
+  {param("u32", 4, "bs1:b32", 0)}
+</gBSDUnit>
+""")
+    expected = pack([(5, 3), (2**64 - 1, 64), (2**63, 64), (2**32 - 1, 32), (0, 32)])
+    assert gbsd_to_bin(doc, STREAM + bytes(6)) == expected
+
+
+def test_a_bitstream_memoryview_is_read_as_its_bytes():
+    from array import array
+
+    doc = gbsd('<gBSDUnit start="1" length="3"/>\n<gBSDUnit start="7" length="1"/>\n')
+    words = array("H", [0x0102, 0x0304, 0x0506, 0x0708])
+    assert gbsd_to_bin(doc, memoryview(words)) == words.tobytes()[1:4] + words.tobytes()[7:8]
+    strided = memoryview(STREAM)[::2]
+    assert gbsd_to_bin(doc, strided) == STREAM[2:8:2] + STREAM[14:15]

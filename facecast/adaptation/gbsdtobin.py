@@ -4,8 +4,9 @@ Generic: nothing here knows the format described. A leaf ``gBSDUnit`` copies its
 source stream (bit-exact), a unit with children produces what its children produce, and a
 ``Parameter`` writes its ``Value`` in its ``length``. ``resolve_addresses`` turns every address
 into an absolute one; run it before a stylesheet removes units, so that removing a unit does not
-shift the Consecutive or Offset units after it. The choices where the standard is unclear are
-listed in facecast/schemas/README.md ("gBSDtoBin").
+shift the Consecutive or Offset units after it. The output is assembled with ``bitstring``
+(slices of the source, Parameter values packed as uN/iN). The choices where the standard is
+unclear are listed in facecast/schemas/README.md ("gBSDtoBin").
 
 Both gBSD namespaces are read (2004 and the 2003 draft). ``bitstreamURI``, ``globalAddressInfo``
 and ``xml:base`` are never looked at: the caller gives the bitstream's bytes.
@@ -19,6 +20,7 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 
+from bitstring import Bits
 from lxml import etree
 
 from facecast.codec.gbsd import BS1_NS, DIA_NS, GBSD_NS, GBSD_NS_2003, XSI_NS
@@ -80,15 +82,13 @@ class _Frame:
 
 
 class _BitWriter:
-    """Output bits, MSB first, appended to a bytearray; copies of aligned ranges are slices."""
+    """The output as bitstring pieces: slices of the source and packed Parameter values."""
 
-    __slots__ = ("_acc", "_nacc", "_out", "_pending_n", "_pending_start", "_src")
+    __slots__ = ("_pending_n", "_pending_start", "_pieces", "_src")
 
-    def __init__(self, source: memoryview) -> None:
+    def __init__(self, source: Bits) -> None:
         self._src = source
-        self._out = bytearray()
-        self._acc = 0  # the last 0..7 bits written, not yet a full byte
-        self._nacc = 0
+        self._pieces: list[Bits] = []
         self._pending_start = 0  # a source range waiting to be copied (contiguous copies merge)
         self._pending_n = 0
 
@@ -100,51 +100,22 @@ class _BitWriter:
         self._flush()
         self._pending_start, self._pending_n = start, nbits
 
-    def write(self, value: int, nbits: int) -> None:
-        """Write the nbits low bits of a non-negative value, MSB first."""
+    def write(self, value: int, dtype: str) -> None:
+        """Write a value packed as a bitstring dtype ('u12', 'i16', ...)."""
         self._flush()
-        self._put(value, nbits)
+        self._pieces.append(Bits.from_dtype(dtype, value))
 
     def getvalue(self) -> bytes:
-        """The bytes written, the last one padded with zero bits."""
+        """The bits written, as bytes; the last byte is padded with zero bits."""
         self._flush()
-        out = self._out
-        if self._nacc:
-            out.append((self._acc << (8 - self._nacc)) & 0xFF)
-            self._acc = self._nacc = 0
-        return bytes(out)
-
-    def _put(self, value: int, nbits: int) -> None:
-        """Append nbits bits (value < 2**nbits) after the pending partial byte."""
-        if nbits == 0:
-            return
-        total = self._nacc + nbits
-        acc = (self._acc << nbits) | value
-        rem = total & 7
-        if total >= 8:
-            self._out += (acc >> rem).to_bytes(total >> 3, "big")
-            acc &= (1 << rem) - 1
-        self._acc, self._nacc = acc, rem
+        return Bits.from_joined(self._pieces).to_bytes()
 
     def _flush(self) -> None:
-        """Copy the queued source range: a slice when both sides are byte-aligned."""
-        nbits = self._pending_n
-        if not nbits:
-            return
-        start = self._pending_start
-        self._pending_n = 0
-        src = self._src
-        if not self._nacc and not start & 7:
-            first, whole = start >> 3, nbits >> 3
-            self._out += src[first:first + whole]
-            tail = nbits & 7
-            if tail:
-                self._put(src[first + whole] >> (8 - tail), tail)
-            return
-        first, stop = start >> 3, (start + nbits + 7) >> 3
-        value = int.from_bytes(src[first:stop], "big")
-        value >>= stop * 8 - start - nbits
-        self._put(value & ((1 << nbits) - 1), nbits)
+        """Append the queued source range."""
+        if self._pending_n:
+            start = self._pending_start
+            self._pieces.append(self._src[start:start + self._pending_n])
+            self._pending_n = 0
 
 
 def _where(el: etree._Element) -> str:
@@ -363,13 +334,13 @@ class _Walk:
             raise self.error(el, "length 0: a Parameter's length must be positive")
         nbits = length * frame.bits
         if self.writer is not None:
-            self.writer.write(self.value(el, nbits), nbits)
+            self.writer.write(*self.value(el, nbits))
         frame.cursor += nbits
         if frame.cursor > frame.end:
             frame.end = frame.cursor
 
-    def value(self, el: etree._Element, nbits: int) -> int:
-        """The Parameter's Value as the nbits-bit pattern to write."""
+    def value(self, el: etree._Element, nbits: int) -> tuple[int, str]:
+        """The Parameter's Value and the bitstring dtype it is written as ('u12', 'i16')."""
         values = [v for v in el if v.tag in _VALUE_TAGS]
         if len(values) != 1:
             raise self.error(el, f"expected one Value, found {len(values)}")
@@ -404,7 +375,7 @@ class _Walk:
         if not low <= number <= high:
             raise self.error(el, f"Value {number} does not fit {type_name} in {width} bits "
                                  f"({low}..{high})")
-        return number & ((1 << width) - 1)
+        return number, f"{'i' if signed else 'u'}{width}"
 
 
 def _position(start_bits: int, bits: int) -> str:
@@ -504,13 +475,10 @@ def gbsd_to_bin(doc: Doc, bitstream: bytes | bytearray | memoryview, *,
     if not isinstance(bitstream, bytes | bytearray | memoryview):
         raise GbsdToBinError(f"expected the bitstream as bytes, got {type(bitstream).__name__}",
                              path)
-    try:
-        source = memoryview(bitstream).cast("B")
-    except TypeError:
-        source = memoryview(bytes(bitstream))
+    source = Bits.from_bytes(bytes(bitstream))
     root = _root(doc, path)
     writer = _BitWriter(source)
-    _walk(root, _Walk(path, rewrite=False, writer=writer, limit_bits=len(source) * 8), path)
+    _walk(root, _Walk(path, rewrite=False, writer=writer, limit_bits=len(source)), path)
     return writer.getvalue()
 
 
