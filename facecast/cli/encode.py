@@ -1,0 +1,96 @@
+"""``facecast encode``: a .fap animation as a binary MPEG-4 FAP bitstream, with its gBSD."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from facecast.cli.common import aqos_path_for, check_outputs, say
+from facecast.errors import FacecastError
+
+
+def plain_gbsd_units(data: bytes, frames_per_unit: int) -> list:
+    """gBSD units of a plain stream written with plane start codes: the object header, then
+    one unit per run of ``frames_per_unit`` frames, then the end code."""
+    from facecast.codec.gbsd import Unit
+
+    starts, at = [], data.find(b"\x00\x00\x01\xbb")
+    while at >= 0:
+        starts.append(at)
+        at = data.find(b"\x00\x00\x01\xbb", at + 4)
+    end = data.rfind(b"\x00\x00\x01\xb1")
+    end = end if end > 0 else len(data)
+    # A frame's start code is preceded by the previous frame's stuffing: units cut there.
+    units = [Unit(":FBA:ObjectStart", 0, starts[0] if starts else end, "header")]
+    for i in range(0, len(starts), frames_per_unit):
+        lo = starts[i]
+        hi = starts[i + frames_per_unit] if i + frames_per_unit < len(starts) else end
+        units.append(Unit(":FBA:Frames", lo, hi - lo, f"F{i}"))
+    units.append(Unit(":FBA:End", end, len(data) - end, "end"))
+    return units
+
+
+def run(args: argparse.Namespace) -> int:
+    """Encode a .fap animation as a binary MPEG-4 FAP bitstream, with its gBSD."""
+    from facecast.codec.fap_text import read_fap
+    from facecast.codec.fba.encoder import encode_fba
+    from facecast.codec.fba.scalable import encode_scalable
+    from facecast.codec.gbsd import gbsd_bytes
+    from facecast.fileio import write_bytes_atomic
+
+    if not 1 <= args.quant <= 31:
+        raise FacecastError(f"--quant {args.quant}: fap_quant is 1..31")
+    if args.intra < 0:
+        raise FacecastError(f"--intra {args.intra}: the intra period must be 0 or more")
+    if args.scalable and not (2 <= args.segment_frames <= 65534 and args.segment_frames % 2 == 0):
+        raise FacecastError(f"--segment-frames {args.segment_frames}: the scalable layout "
+                            "needs an even number from 2 to 65534")
+    outputs = [args.output] + ([args.gbsd] if args.gbsd else [])
+    if args.scalable and args.gbsd:
+        outputs.append(aqos_path_for(Path(args.output)))
+    check_outputs(outputs, [args.input])
+    seq = read_fap(args.input)
+    if args.scalable:
+        data, units = encode_scalable(seq, fap_quant=args.quant,
+                                      segment_frames=args.segment_frames, coding=args.coding)
+    else:
+        data = encode_fba(seq, fap_quant=args.quant, intra_period=args.intra,
+                          plane_start_codes=bool(args.gbsd), coding=args.coding)
+        units = plain_gbsd_units(data, args.segment_frames) if args.gbsd else []
+    gbsd = gbsd_bytes(units, bitstream_uri=Path(args.output).name) if args.gbsd else None
+    aqos = None
+    if args.scalable and args.gbsd:
+        from facecast.adaptation.aqos import compute_aqos
+        from facecast.adaptation.decision import aqos_to_xml
+
+        aqos = aqos_to_xml(compute_aqos(data, args.output))
+    write_bytes_atomic(args.output, data)
+    rate = len(data) * 8 / seq.duration / 1000 if seq.duration > 0 else 0.0
+    say(f"wrote {args.output}  ({seq.n_frames} frames, {len(data)} bytes, {rate:.2f} kbit/s"
+        f"{', scalable' if args.scalable else ''})")
+    if gbsd is not None:
+        write_bytes_atomic(args.gbsd, gbsd)
+        say(f"wrote {args.gbsd}  ({len(units)} units, {len(gbsd)} bytes)")
+    if aqos is not None:
+        aqos_path = aqos_path_for(Path(args.output))
+        write_bytes_atomic(aqos_path, aqos)
+        say(f"wrote {aqos_path}  (AQoS: bitrate, cost and quality per LoA and frame rate)")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``encode`` subcommand."""
+    p = sub.add_parser("encode", help="encode a .fap file as an .fba bitstream (and its gBSD)",
+                       description="Encode a .fap animation as a binary MPEG-4 FAP bitstream.")
+    p.add_argument("input", metavar="IN.fap")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.fba")
+    p.add_argument("--gbsd", metavar="OUT.gbsd.xml", help="also write the stream's gBSD")
+    p.add_argument("--coding", choices=("arithmetic", "dct"), default="arithmetic")
+    p.add_argument("--quant", type=int, default=1, help="fap_quant, the quantiser scale 1..31")
+    p.add_argument("--intra", type=int, default=0,
+                   help="an intra frame every N frames (0: the first only)")
+    p.add_argument("--scalable", action="store_true",
+                   help="the layout an adaptation node can trim by byte copying")
+    p.add_argument("--segment-frames", type=int, default=500,
+                   help="frames per segment (scalable) or per gBSD unit (plain)")
+    p.set_defaults(func=run)
