@@ -44,7 +44,7 @@ def _ued(bits: int) -> bytes:
 def _start_server(root: Path, workers: int, cache_items: int) -> tuple[subprocess.Popen, str]:
     code = ("import sys; from facecast.adaptation.server import serve; "
             f"serve({str(root)!r}, port=0, workers={workers}, cache_items={cache_items}, "
-            "timeout=300.0)")
+            "timeout=300.0, on_ready=lambda url: print(url, flush=True))")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
                             stderr=subprocess.DEVNULL, text=True, cwd=REPO)
     sel = selectors.DefaultSelector()

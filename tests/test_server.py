@@ -721,13 +721,12 @@ def test_fetch_to_file_writes_atomically(srv, items, tmp_path):
 # ---------------------------------------------------------------------------- the command line
 _SHIM = """\
 import argparse, sys
-from facecast.adaptation.client import add_fetch_parser
-from facecast.adaptation.server import add_serve_parser
+from facecast.cli import fetch, serve
 from facecast.errors import FacecastError
 parser = argparse.ArgumentParser(prog="facecast")
 sub = parser.add_subparsers(dest="command")
-add_fetch_parser(sub)
-add_serve_parser(sub)
+fetch.register(sub)
+serve.register(sub)
 args = parser.parse_args()
 try:
     sys.exit(args.func(args))
@@ -752,7 +751,7 @@ def _cli_has(command: str) -> bool:
 
 def _facecast(command: str) -> list[str]:
     """``python -m facecast COMMAND`` once cli.py registers it; else the same parser through
-    a shim built from add_fetch_parser / add_serve_parser."""
+    a shim built from the fetch and serve command modules."""
     if _cli_has(command):
         return [sys.executable, "-m", "facecast", command]
     return [sys.executable, "-c", _SHIM, command]

@@ -12,7 +12,6 @@ any failure. ``fetch_async`` is the same coroutine for code already running an e
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import json
 import os
@@ -25,11 +24,9 @@ from facecast.errors import FacecastError
 if TYPE_CHECKING:
     import aiohttp
 
-# aiohttp is imported where it is used: registering ``fetch`` costs the facecast command
-# nothing.
+# aiohttp is imported where it is used: importing this module costs nothing.
 
-__all__ = ["FetchError", "add_fetch_parser", "cmd_fetch", "fetch", "fetch_async",
-           "fetch_to_file"]
+__all__ = ["FetchError", "fetch", "fetch_async", "fetch_to_file"]
 
 _MAX_ERROR_BODY = 64 * 1024
 _MAX_UED_FILE = 16 * 1024 * 1024
@@ -180,37 +177,3 @@ def fetch_to_file(url: str, context: str | os.PathLike | bytes, output: str | os
     data, decision = fetch(url, context, **kw)
     write_bytes_atomic(output, data)
     return len(data), decision
-
-
-# ---------------------------------------------------------------------------- command line
-def _decision_text(decision: dict) -> str:
-    parts = [f"{k}={v}" for k, v in decision.items() if k != "fps"]
-    if "fps" in decision:
-        parts.append(f"{decision['fps']} fps")
-    return ", ".join(parts) or "no decision"
-
-
-def cmd_fetch(args: argparse.Namespace) -> int:
-    """Fetch a stream adapted to a device profile or UED from an adaptation server."""
-    size, decision = fetch_to_file(args.url, args.context, args.output, loa=args.loa,
-                                   fps=args.fps, timeout=args.timeout)
-    print(f"wrote {args.output}  ({size} bytes; {_decision_text(decision)})")
-    return 0
-
-
-def add_fetch_parser(sub) -> argparse.ArgumentParser:
-    """Register the ``fetch`` subcommand on the facecast command's subparsers."""
-    p = sub.add_parser("fetch", help="fetch a stream adapted to a device from a server",
-                       description="Fetch an item from a facecast adaptation server (facecast "
-                       "serve), adapted to a device profile or to a UED file.")
-    p.add_argument("url", metavar="URL", help="the item's address, such as "
-                   "http://127.0.0.1:8080/items/NAME")
-    p.add_argument("--context", required=True, metavar="CONTEXT",
-                   help="a device profile name or the path of a UED file")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.fba")
-    p.add_argument("--loa", help="level of articulation: LEVEL or REGION=LEVEL,...")
-    p.add_argument("--fps", type=float, help="frame rate (the stream's, or half of it)")
-    p.add_argument("--timeout", type=float, default=30.0, metavar="SECONDS",
-                   help="give up after this long (default 30)")
-    p.set_defaults(func=cmd_fetch)
-    return p

@@ -32,6 +32,25 @@ class AdaptationError(FileLocatedError):
     """A stream, description or request the engine cannot adapt."""
 
 
+class OverrideError(FacecastError):
+    """An explicit choice the stream cannot take: ``option`` is ``"loa"`` (the level of
+    articulation) or ``"fps"`` (the frame rate), ``value`` the value as given (None when the
+    reason needs none) and ``reason`` what is wrong with it. A command line or a query words it
+    in its own terms; the message itself is ``OPTION VALUE: REASON``."""
+
+    def __init__(self, option: str, reason: str, value: str | None = None) -> None:
+        self.option = option
+        self.reason = reason
+        self.value = value
+        super().__init__(self.worded(option))
+
+    def worded(self, name: str, separator: str = " ") -> str:
+        """The message with the option called ``name`` and joined to its value by
+        ``separator``."""
+        given = "" if self.value is None else f"{separator}{self.value}"
+        return f"{name}{given}: {self.reason}"
+
+
 @dataclass
 class Adaptation:
     """The adapted stream, its gBSD and the decision that made it."""
@@ -67,7 +86,7 @@ def context_inputs(context) -> dict[str, float]:
 
 
 def fixed_pins(aqos: dec.Aqos, loa: str | Mapping | None, fps: float | None) -> dict[str, float]:
-    """Decision pins held by explicit overrides (--loa, --fps)."""
+    """Decision pins held by explicit overrides (a level of articulation, a frame rate)."""
     fixed: dict[str, float] = {}
     if loa is not None:
         items = {r: loa for r in ADAPTABLE} if isinstance(loa, str) else loa
@@ -75,15 +94,15 @@ def fixed_pins(aqos: dec.Aqos, loa: str | Mapping | None, fps: float | None) -> 
         for key, level in items.items():
             r = region_number(key)
             if r in seen:
-                raise FacecastError(f"--loa: the {REGIONS[r]} region is given twice "
+                raise OverrideError("loa", f"the {REGIONS[r]} region is given twice "
                                     f"({seen[r]!r} and {key!r})")
             seen[r] = key
             if r not in ADAPTABLE:
-                raise FacecastError(f"--loa: the {REGIONS[r]} region is always sent and has "
+                raise OverrideError("loa", f"the {REGIONS[r]} region is always sent and has "
                                     "no level to choose")
             pin = f"LOA_{REGIONS[r]}"
             if pin not in aqos.pins and not isinstance(loa, str):
-                raise FacecastError(f"--loa: this stream's AQoS has no level to choose for "
+                raise OverrideError("loa", "this stream's AQoS has no level to choose for "
                                     f"the {REGIONS[r]} region")
             if pin in aqos.pins:
                 fixed[pin] = float(level_index(level))
@@ -92,14 +111,15 @@ def fixed_pins(aqos: dec.Aqos, loa: str | Mapping | None, fps: float | None) -> 
         rates = pin.values if pin else ()
         match = [v for v in rates if abs(v - fps) <= 1e-3 * max(1.0, v)]
         if not match:
-            raise FacecastError(f"--fps {fps:g}: this stream can be sent at "
-                                f"{' or '.join(f'{v:g}' for v in rates)} frames/s")
+            raise OverrideError("fps", "this stream can be sent at "
+                                f"{' or '.join(f'{v:g}' for v in rates)} frames/s", f"{fps:g}")
         fixed["FPS"] = match[0]
     return fixed
 
 
 def parse_loa(text: str) -> str | dict[str, str]:
-    """'--loa medium' or '--loa jaw=high,eyes=low' as a level or a mapping."""
+    """A level of articulation, 'medium', or levels per region, 'jaw=high,eyes=low', as
+    a level or a mapping."""
     text = text.strip()
     if "=" not in text:
         level_index(text)
@@ -108,12 +128,13 @@ def parse_loa(text: str) -> str | dict[str, str]:
     for part in text.split(","):
         key, sep, value = part.partition("=")
         if not sep or not key.strip() or not value.strip():
-            raise FacecastError(f"--loa {text!r}: expected REGION=LEVEL pairs separated by "
-                                "commas")
+            raise OverrideError("loa", "expected REGION=LEVEL pairs separated by commas",
+                                repr(text))
         number = region_number(key.strip())
         level_index(value.strip())
         if any(region_number(k) == number for k in out):
-            raise FacecastError(f"--loa {text!r}: the {REGIONS[number]} region is given twice")
+            raise OverrideError("loa", f"the {REGIONS[number]} region is given twice",
+                                repr(text))
         out[key.strip()] = value.strip()
     return out
 
@@ -209,5 +230,5 @@ def adapt(data: bytes, gbsd: bytes | etree._Element, context, *,
     return Adaptation(out, text, choice, aqos)
 
 
-__all__ = ["Adaptation", "AdaptationError", "LEVELS", "adapt", "context_inputs", "default_ucd",
-           "fixed_pins", "parse_loa", "rebase"]
+__all__ = ["Adaptation", "AdaptationError", "LEVELS", "OverrideError", "adapt", "context_inputs",
+           "default_ucd", "fixed_pins", "parse_loa", "rebase"]

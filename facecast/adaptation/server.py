@@ -79,7 +79,6 @@ not also name a profile.
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import contextlib
 import errno
@@ -93,7 +92,7 @@ import signal
 import stat
 import threading
 from collections import OrderedDict
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cache
@@ -108,10 +107,10 @@ if TYPE_CHECKING:
     from facecast.adaptation import engine
 
 # aiohttp and the engine (numpy, scipy, lxml) are imported where they are used, so that
-# registering the ``serve`` subcommand costs the facecast command nothing.
+# importing this module (for the serve command) costs little.
 
-__all__ = ["ENGINE_LOCK", "ITEM_NAME", "ContentRoot", "add_serve_parser", "app_stats",
-           "cmd_serve", "make_app", "serve", "valid_name"]
+__all__ = ["ENGINE_LOCK", "ITEM_NAME", "ContentRoot", "app_stats", "make_app", "serve",
+           "valid_name"]
 
 log = logging.getLogger("facecast.server")
 
@@ -156,6 +155,10 @@ def _json_error(status: int, message: str, headers: Mapping[str, str] | None = N
 def _describe(exc: FacecastError) -> str:
     """A FacecastError as one line for a client (paths are item file names, never server
     directories; a line without a file is one of the request's UED)."""
+    from facecast.adaptation.engine import OverrideError
+
+    if isinstance(exc, OverrideError):
+        return exc.worded(exc.option, "=")  # the query's terms: loa=..., fps=...
     if isinstance(exc, FileLocatedError):
         where = []
         if exc.path:
@@ -164,12 +167,8 @@ def _describe(exc: FacecastError) -> str:
             where.append(f"line {exc.line}")
         if exc.offset is not None:
             where.append(f"byte {exc.offset}")
-        text = ": ".join(where + [exc.message])
-    else:
-        text = str(exc)
-    # the engine speaks command-line options; this is the HTTP query
-    text = re.sub(r"--(loa|fps) ", r"\1=", text)
-    return re.sub(r"--(loa|fps)\b", r"\1", text)
+        return ": ".join(where + [exc.message])
+    return str(exc)
 
 
 def valid_name(name: str) -> bool:
@@ -693,7 +692,8 @@ def _url(host: str, port: int) -> str:
     return f"http://[{host}]:{port}/" if ":" in host else f"http://{host}:{port}/"
 
 
-async def _serve(app: web.Application, host: str, port: int) -> None:
+async def _serve(app: web.Application, host: str, port: int,
+                 on_ready: Callable[[str], None] | None) -> None:
     from aiohttp import web
 
     runner = web.AppRunner(app, handle_signals=False)
@@ -709,7 +709,8 @@ async def _serve(app: web.Application, host: str, port: int) -> None:
         server = getattr(site, "_server", None)
         if server is not None and server.sockets:
             bound = server.sockets[0].getsockname()[1]
-        print(f"facecast: serving on {_url(host, bound)}  (Ctrl-C to stop)", flush=True)
+        if on_ready is not None:
+            on_ready(_url(host, bound))
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
         for signum in (signal.SIGTERM,):
@@ -720,46 +721,12 @@ async def _serve(app: web.Application, host: str, port: int) -> None:
         await runner.cleanup()
 
 
-def serve(root: str | os.PathLike, host: str = "127.0.0.1", port: int = 8080,
-          **limits) -> None:
-    """Serve a content root until Ctrl-C (or SIGTERM); prints the URL first."""
+def serve(root: str | os.PathLike, host: str = "127.0.0.1", port: int = 8080, *,
+          on_ready: Callable[[str], None] | None = None, **limits) -> None:
+    """Serve a content root until Ctrl-C (or SIGTERM); ``on_ready`` gets the URL once the
+    server listens. ``limits`` are make_app's keywords."""
     app = make_app(Path(root), **limits)
-    if not logging.getLogger().handlers:
-        logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     try:
-        asyncio.run(_serve(app, host, port))
+        asyncio.run(_serve(app, host, port, on_ready))
     except KeyboardInterrupt:
         pass
-    print("facecast: server stopped", flush=True)
-
-
-# ---------------------------------------------------------------------------- command line
-def cmd_serve(args: argparse.Namespace) -> int:
-    """Serve the items of a folder, adapted to each client's context."""
-    if not 0 <= args.port <= 65535:
-        raise FacecastError(f"--port {args.port}: use 0..65535")
-    serve(args.root, host=args.host, port=args.port, max_body=args.max_body,
-          timeout=args.timeout, cache_items=args.cache_items, workers=args.workers)
-    return 0
-
-
-def add_serve_parser(sub) -> argparse.ArgumentParser:
-    """Register the ``serve`` subcommand on the facecast command's subparsers."""
-    p = sub.add_parser("serve", help="serve content items adapted to each client (HTTP)",
-                       description="Serve the scalable streams of a folder (NAME.fba, "
-                       "NAME.gbsd.xml, optional NAME.aqos.xml) over HTTP, adapted by the "
-                       "MPEG-21 DIA engine to each client's device profile or UED.")
-    p.add_argument("--root", required=True, metavar="DIR", help="the content folder")
-    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default "
-                   "127.0.0.1)")
-    p.add_argument("--port", type=int, default=8080, help="port (default 8080; 0: any free)")
-    p.add_argument("--max-body", type=int, default=256 * 1024, metavar="BYTES",
-                   help="largest UED body accepted (default 262144)")
-    p.add_argument("--timeout", type=float, default=20.0, metavar="SECONDS",
-                   help="longest a request may take before 503 (default 20)")
-    p.add_argument("--cache-items", type=int, default=64, metavar="N",
-                   help="adapted variants kept in memory (default 64; 0: none)")
-    p.add_argument("--workers", type=int, default=2, metavar="N",
-                   help="adaptation threads (default 2)")
-    p.set_defaults(func=cmd_serve)
-    return p

@@ -11,6 +11,15 @@ from facecast.errors import FacecastError
 
 def run(args: argparse.Namespace) -> int:
     """Adapt a scalable FAP stream to a device's context (MPEG-21 DIA)."""
+    from facecast.adaptation.engine import OverrideError
+
+    try:
+        return _adapt(args)
+    except OverrideError as exc:  # the engine's loa/fps are this command's --loa/--fps
+        raise FacecastError(exc.worded(f"--{exc.option}")) from None
+
+
+def _adapt(args: argparse.Namespace) -> int:
     from facecast.adaptation.context import read_context
     from facecast.adaptation.engine import adapt, parse_loa
     from facecast.fileio import write_bytes_atomic

@@ -1,12 +1,42 @@
-"""The ``facecast fetch`` command (its parser and work still live in facecast.adaptation.client)."""
+"""``facecast fetch``: a stream adapted to a device profile or UED, from an adaptation server."""
 
 from __future__ import annotations
 
 import argparse
 
+from facecast.cli.common import say
+
+
+def decision_text(decision: dict) -> str:
+    """The server's decision as 'region=level, ..., N fps'."""
+    parts = [f"{k}={v}" for k, v in decision.items() if k != "fps"]
+    if "fps" in decision:
+        parts.append(f"{decision['fps']} fps")
+    return ", ".join(parts) or "no decision"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Fetch a stream adapted to a device profile or UED from an adaptation server."""
+    from facecast.adaptation.client import fetch_to_file
+
+    size, decision = fetch_to_file(args.url, args.context, args.output, loa=args.loa,
+                                   fps=args.fps, timeout=args.timeout)
+    say(f"wrote {args.output}  ({size} bytes; {decision_text(decision)})")
+    return 0
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add the ``fetch`` subcommand (it sets its own ``func``)."""
-    from facecast.adaptation.client import add_fetch_parser
-
-    add_fetch_parser(sub)
+    """Add the ``fetch`` subcommand."""
+    p = sub.add_parser("fetch", help="fetch a stream adapted to a device from a server",
+                       description="Fetch an item from a facecast adaptation server (facecast "
+                       "serve), adapted to a device profile or to a UED file.")
+    p.add_argument("url", metavar="URL", help="the item's address, such as "
+                   "http://127.0.0.1:8080/items/NAME")
+    p.add_argument("--context", required=True, metavar="CONTEXT",
+                   help="a device profile name or the path of a UED file")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.fba")
+    p.add_argument("--loa", help="level of articulation: LEVEL or REGION=LEVEL,...")
+    p.add_argument("--fps", type=float, help="frame rate (the stream's, or half of it)")
+    p.add_argument("--timeout", type=float, default=30.0, metavar="SECONDS",
+                   help="give up after this long (default 30)")
+    p.set_defaults(func=run)
