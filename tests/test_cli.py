@@ -172,3 +172,63 @@ def test_encode_plain_and_scalable_with_gbsd(tmp_path, xface_files):
         result = run("encode", str(source), "-o", str(tmp_path / "x.fba"), *bad)
         assert result.returncode == 2 and message in result.stderr
         assert not (tmp_path / "x.fba").exists()
+
+
+def test_a_reader_that_stops_reading_ends_the_command_quietly(tmp_path):
+    """`facecast info long.fap | head`: the reader goes away; no "Broken pipe" error."""
+    from facecast.codec.fap_text import write_fap
+    from tests.conftest import all_faps_sequence
+
+    path = tmp_path / "long.fap"
+    write_fap(all_faps_sequence(400), path)
+    with subprocess.Popen([sys.executable, "-m", "facecast", "info", str(path)],
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE) as proc:
+        proc.stdout.close()  # the reader of a real pipe stops before the first line
+        err = proc.stderr.read().decode()
+        code = proc.wait(timeout=300)
+    assert code == 141 and err == "", err
+    shell = subprocess.run(f"{sys.executable} -m facecast info {path} | head -n 2",
+                           shell=True, capture_output=True, text=True, timeout=300)
+    assert shell.returncode == 0 and shell.stderr == "", shell.stderr
+    assert shell.stdout.splitlines() == [f"file:      {path}", "kind:      ASCII FAP file"]
+
+
+def test_adapt_by_overrides_alone_needs_no_context(tmp_path, capsys):
+    from facecast.codec.fap_text import write_fap
+    from facecast.codec.fba.scalable import decode_scalable
+    from facecast.mpeg4.loa import loa_mask
+    from tests.conftest import all_faps_sequence
+
+    source, stream, gbsd = tmp_path / "in.fap", tmp_path / "in.fba", tmp_path / "in.gbsd.xml"
+    write_fap(all_faps_sequence(200), source)
+    assert main(["encode", str(source), "-o", str(stream), "--scalable", "--gbsd",
+                 str(gbsd)]) == 0
+    base = ["adapt", str(stream), "--gbsd", str(gbsd)]
+    for override in (["--loa", "low"], ["--fps", "12.5"]):
+        out, pc = tmp_path / "out.fba", tmp_path / "pc.fba"
+        capsys.readouterr()
+        assert main(base + override + ["-o", str(out)]) == 0
+        assert "unconstrained" in capsys.readouterr().out
+        # nothing in pc's context binds: the same choice, byte for byte
+        assert main(base + override + ["--context", "pc", "-o", str(pc)]) == 0
+        assert out.read_bytes() == pc.read_bytes()
+        got = decode_scalable(out.read_bytes())
+        if override[0] == "--loa":
+            assert got.fps == 25 and got.n_frames == 200
+            assert not (got.mask & ~loa_mask("low")).any()
+        else:
+            assert got.fps == 12.5 and got.n_frames == 100
+            assert got.active_faps().tolist() == decode_scalable(stream.read_bytes()
+                                                                 ).active_faps().tolist()
+    # neither a context nor an override: one line, exit 2, nothing written
+    never = tmp_path / "never.fba"
+    result = run(*base, "-o", str(never))
+    assert result.returncode == 2 and "--context" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not never.exists()
+    # the engine's override errors come out in the command's words
+    capsys.readouterr()
+    assert main(base + ["--fps", "7", "-o", str(never)]) == 2
+    assert "--fps 7: this stream can be sent at 25 or 12.5" in capsys.readouterr().err
+    assert main(base + ["--loa", "head=low", "-o", str(never)]) == 2
+    assert "--loa: the head region is always sent" in capsys.readouterr().err
+    assert not never.exists()

@@ -9,6 +9,7 @@ stream's own gBSD is the transformed one with every unit moved to where gBSDtoBi
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -17,6 +18,7 @@ from importlib import resources
 from lxml import etree
 
 from facecast.adaptation import decision as dec
+from facecast.adaptation.context import DEFAULT_PROCESSING_CLASS, PROCESSING_BUDGETS, Context
 from facecast.adaptation.gbsdtobin import GbsdToBinError, gbsd_to_bin, rebase, resolve_addresses
 from facecast.adaptation.transform import package_stylesheet, run_stylesheet, user_stylesheet
 from facecast.codec.gbsd import GBSD_NS, GBSD_NS_2003
@@ -73,6 +75,16 @@ def default_ucd() -> dec.Ucd:
     """The UCD shipped in facecast/schemas/ucd/default.xml."""
     item = resources.files("facecast.schemas").joinpath("ucd", "default.xml")
     return dec.ucd_from_xml(item.read_bytes(), "facecast/schemas/ucd/default.xml")
+
+
+def unconstrained_context() -> Context:
+    """A usage environment that limits nothing (any bandwidth and processing, no region of
+    interest): adapted to it, a stream keeps everything its overrides do not take away."""
+    return Context(name="unconstrained", display=None, rendering=frozenset(),
+                   processing_class=DEFAULT_PROCESSING_CLASS,
+                   processing_budget=PROCESSING_BUDGETS[DEFAULT_PROCESSING_CLASS],
+                   running_on_batteries=False, battery_seconds=None, bandwidth=math.inf,
+                   capacity=None, region_of_interest=(), animation_emphasis=1.0)
 
 
 def context_inputs(context) -> dict[str, float]:
@@ -231,4 +243,4 @@ def adapt(data: bytes, gbsd: bytes | etree._Element, context, *,
 
 
 __all__ = ["Adaptation", "AdaptationError", "LEVELS", "OverrideError", "adapt", "context_inputs",
-           "default_ucd", "fixed_pins", "parse_loa", "rebase"]
+           "default_ucd", "fixed_pins", "parse_loa", "rebase", "unconstrained_context"]

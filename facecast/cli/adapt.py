@@ -21,18 +21,21 @@ def run(args: argparse.Namespace) -> int:
 
 def _adapt(args: argparse.Namespace) -> int:
     from facecast.adaptation.context import read_context
-    from facecast.adaptation.engine import adapt, parse_loa
+    from facecast.adaptation.decision import aqos_from_xml
+    from facecast.adaptation.engine import adapt, parse_loa, unconstrained_context
     from facecast.fileio import write_bytes_atomic
 
     if args.fps is not None and not args.fps > 0:
         raise FacecastError(f"--fps {args.fps:g}: a frame rate must be positive")
-    from facecast.adaptation.decision import aqos_from_xml
-
+    if args.context is None and args.loa is None and args.fps is None:
+        raise FacecastError("give the device's --context (a UED file or a profile), or choose "
+                            "with --loa or --fps")
     loa = parse_loa(args.loa) if args.loa else None
     source, gbsd_path = Path(args.input), Path(args.gbsd)
     check_outputs([args.output] + ([args.gbsd_out] if args.gbsd_out else []),
                   [args.input, args.gbsd] + ([args.aqos] if args.aqos else []))
-    context = read_context(args.context)
+    # without a context nothing limits the choice: it is the overrides alone
+    context = read_context(args.context) if args.context else unconstrained_context()
     data, gbsd = source.read_bytes(), gbsd_path.read_bytes()
     aqos_file = Path(args.aqos) if args.aqos else aqos_path_for(source)
     aqos = aqos_from_xml(aqos_file.read_bytes(), aqos_file) if aqos_file.is_file() else None
@@ -65,8 +68,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description=run.__doc__)
     p.add_argument("input", help="the scalable .fba stream")
     p.add_argument("--gbsd", required=True, help="its gBSD (written by facecast encode --gbsd)")
-    p.add_argument("--context", required=True,
-                   help="a UED file or a profile: pc, laptop, pda, phone-svg, thin-link")
+    p.add_argument("--context",
+                   help="a UED file or a profile: pc, laptop, pda, phone-svg, thin-link "
+                   "(not needed with --loa or --fps)")
     p.add_argument("-o", "--output", required=True, help="the adapted .fba stream")
     p.add_argument("--gbsd-out", help="also write the adapted stream's gBSD")
     p.add_argument("--explain", action="store_true",
