@@ -10,6 +10,7 @@ stream's own gBSD is the transformed one with every unit moved to where gBSDtoBi
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -18,6 +19,7 @@ from importlib import resources
 from lxml import etree
 
 from facecast.adaptation import decision as dec
+from facecast.adaptation.context import DEFAULT_PROCESSING_CLASS, PROCESSING_BUDGETS, Context
 from facecast.adaptation.gbsdtobin import GbsdToBinError, gbsd_to_bin, rebase, resolve_addresses
 from facecast.adaptation.transform import package_stylesheet, run_stylesheet, user_stylesheet
 from facecast.codec.gbsd import GBSD_NS, GBSD_NS_2003
@@ -31,6 +33,25 @@ STYLESHEETS = {":FBA:Scalable:": "fba-scalable.xsl"}
 
 class AdaptationError(FileLocatedError):
     """A stream, description or request the engine cannot adapt."""
+
+
+class OverrideError(FacecastError):
+    """An explicit choice the stream cannot take: ``option`` is ``"loa"`` (the level of
+    articulation) or ``"fps"`` (the frame rate), ``value`` the value as given (None when the
+    reason needs none) and ``reason`` what is wrong with it. A command line or a query words it
+    in its own terms; the message itself is ``OPTION VALUE: REASON``."""
+
+    def __init__(self, option: str, reason: str, value: str | None = None) -> None:
+        self.option = option
+        self.reason = reason
+        self.value = value
+        super().__init__(self.worded(option))
+
+    def worded(self, name: str, separator: str = " ") -> str:
+        """The message with the option called ``name`` and joined to its value by
+        ``separator``."""
+        given = "" if self.value is None else f"{separator}{self.value}"
+        return f"{name}{given}: {self.reason}"
 
 
 @dataclass
@@ -57,6 +78,16 @@ def default_ucd() -> dec.Ucd:
     return dec.ucd_from_xml(item.read_bytes(), "facecast/schemas/ucd/default.xml")
 
 
+def unconstrained_context() -> Context:
+    """A usage environment that limits nothing (any bandwidth and processing, no region of
+    interest): adapted to it, a stream keeps everything its overrides do not take away."""
+    return Context(name="unconstrained", display=None, rendering=frozenset(),
+                   processing_class=DEFAULT_PROCESSING_CLASS,
+                   processing_budget=PROCESSING_BUDGETS[DEFAULT_PROCESSING_CLASS],
+                   running_on_batteries=False, battery_seconds=None, bandwidth=math.inf,
+                   capacity=None, region_of_interest=(), animation_emphasis=1.0)
+
+
 def context_inputs(context) -> dict[str, float]:
     """The AQoS input pins a usage environment binds (region weights from its ROI)."""
     from facecast.adaptation.aqos import ROI_WEIGHT
@@ -68,7 +99,7 @@ def context_inputs(context) -> dict[str, float]:
 
 
 def fixed_pins(aqos: dec.Aqos, loa: str | Mapping | None, fps: float | None) -> dict[str, float]:
-    """Decision pins held by explicit overrides (--loa, --fps)."""
+    """Decision pins held by explicit overrides (a level of articulation, a frame rate)."""
     fixed: dict[str, float] = {}
     if loa is not None:
         items = {r: loa for r in ADAPTABLE} if isinstance(loa, str) else loa
@@ -76,15 +107,15 @@ def fixed_pins(aqos: dec.Aqos, loa: str | Mapping | None, fps: float | None) -> 
         for key, level in items.items():
             r = region_number(key)
             if r in seen:
-                raise FacecastError(f"--loa: the {REGIONS[r]} region is given twice "
+                raise OverrideError("loa", f"the {REGIONS[r]} region is given twice "
                                     f"({seen[r]!r} and {key!r})")
             seen[r] = key
             if r not in ADAPTABLE:
-                raise FacecastError(f"--loa: the {REGIONS[r]} region is always sent and has "
+                raise OverrideError("loa", f"the {REGIONS[r]} region is always sent and has "
                                     "no level to choose")
             pin = f"LOA_{REGIONS[r]}"
             if pin not in aqos.pins and not isinstance(loa, str):
-                raise FacecastError(f"--loa: this stream's AQoS has no level to choose for "
+                raise OverrideError("loa", "this stream's AQoS has no level to choose for "
                                     f"the {REGIONS[r]} region")
             if pin in aqos.pins:
                 fixed[pin] = float(level_index(level))
@@ -93,14 +124,15 @@ def fixed_pins(aqos: dec.Aqos, loa: str | Mapping | None, fps: float | None) -> 
         rates = pin.values if pin else ()
         match = [v for v in rates if abs(v - fps) <= 1e-3 * max(1.0, v)]
         if not match:
-            raise FacecastError(f"--fps {fps:g}: this stream can be sent at "
-                                f"{' or '.join(f'{v:g}' for v in rates)} frames/s")
+            raise OverrideError("fps", "this stream can be sent at "
+                                f"{' or '.join(f'{v:g}' for v in rates)} frames/s", f"{fps:g}")
         fixed["FPS"] = match[0]
     return fixed
 
 
 def parse_loa(text: str) -> str | dict[str, str]:
-    """'--loa medium' or '--loa jaw=high,eyes=low' as a level or a mapping."""
+    """A level of articulation, 'medium', or levels per region, 'jaw=high,eyes=low', as
+    a level or a mapping."""
     text = text.strip()
     if "=" not in text:
         level_index(text)
@@ -109,12 +141,13 @@ def parse_loa(text: str) -> str | dict[str, str]:
     for part in text.split(","):
         key, sep, value = part.partition("=")
         if not sep or not key.strip() or not value.strip():
-            raise FacecastError(f"--loa {text!r}: expected REGION=LEVEL pairs separated by "
-                                "commas")
+            raise OverrideError("loa", "expected REGION=LEVEL pairs separated by commas",
+                                repr(text))
         number = region_number(key.strip())
         level_index(value.strip())
         if any(region_number(k) == number for k in out):
-            raise FacecastError(f"--loa {text!r}: the {REGIONS[number]} region is given twice")
+            raise OverrideError("loa", f"the {REGIONS[number]} region is given twice",
+                                repr(text))
         out[key.strip()] = value.strip()
     return out
 
@@ -210,5 +243,5 @@ def adapt(data: bytes, gbsd: bytes | etree._Element, context, *,
     return Adaptation(out, text, choice, aqos)
 
 
-__all__ = ["Adaptation", "AdaptationError", "LEVELS", "adapt", "context_inputs", "default_ucd",
-           "fixed_pins", "parse_loa", "rebase"]
+__all__ = ["Adaptation", "AdaptationError", "LEVELS", "OverrideError", "adapt", "context_inputs",
+           "default_ucd", "fixed_pins", "parse_loa", "rebase", "unconstrained_context"]
