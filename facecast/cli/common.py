@@ -5,12 +5,15 @@ from __future__ import annotations
 import os
 import re
 import sys
+from functools import cache
 from pathlib import Path
 
+from facecast.adaptation.formats import ADAPTATION_FORMATS
+from facecast.codec.formats import CODEC_FORMATS, FormatRegistry
 from facecast.errors import FacecastError
 
 __all__ = ["aqos_path_for", "check_outputs", "face_with_tables", "note", "parse_size",
-           "read_animation", "resampled", "say"]
+           "read_animation", "registry", "resampled", "say"]
 
 _SIZE = re.compile(r"\s*(\d+)\s*[xX]\s*(\d+)\s*")
 
@@ -24,6 +27,12 @@ def say(*lines: str) -> None:
 def note(text: str) -> None:
     """Print a note ("note: TEXT") on standard error."""
     print(f"note: {text}", file=sys.stderr)
+
+
+@cache
+def registry() -> FormatRegistry:
+    """Every file format the commands know: the codec's, the adaptation's and the players'."""
+    return FormatRegistry(CODEC_FORMATS + ADAPTATION_FORMATS)
 
 
 def check_outputs(outputs: list, inputs: list) -> None:
@@ -60,21 +69,10 @@ def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
     return width, height
 
 
-def read_animation(path: str | os.PathLike):
-    """A FapSequence from an ASCII .fap file or a binary .fba bitstream (by extension)."""
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".fap", ".fba"):
-        raise FacecastError(f"{path}: the animation must be a .fap or .fba file")
-    if not path.exists():
-        raise FacecastError(f"{path}: no such file")
-    if suffix == ".fap":
-        from facecast.codec.fap_text import read_fap
-
-        return read_fap(path)
-    from facecast.codec.fba import read_fba
-
-    return read_fba(path)
+def read_animation(path: str | os.PathLike, reader: str | None = None):
+    """A FapSequence from an ASCII .fap file or a binary .fba bitstream, recognised by the
+    registry (content first, name second); any other file is named for what it is."""
+    return registry().load(path, "fap", "fba", reader=reader)
 
 
 def face_with_tables(path: str | os.PathLike, *, announce: bool = True):

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from facecast.codec import describe
 from facecast.errors import FacecastError
 
 #: How many leading bytes a sniffer sees.
@@ -183,13 +184,16 @@ def _load_gbsd(path: Path):
 
 
 CODEC_FORMATS: tuple[FileFormat, ...] = (
-    FileFormat("fba", "MPEG-4 FAP bitstream (FBA)", (".fba",), _fba, _load_fba),
-    FileFormat("fap", "ASCII FAP animation", (".fap",), looks_like_fap, _load_fap),
-    FileFormat("face", "face definition (FDP)", (".xml",), _face_definition, _load_face),
+    FileFormat("fba", "MPEG-4 FAP bitstream (FBA)", (".fba",), _fba, _load_fba,
+               describe.describe_fba_file),
+    FileFormat("fap", "ASCII FAP animation", (".fap",), looks_like_fap, _load_fap,
+               describe.describe_fap),
+    FileFormat("face", "face definition (FDP)", (".xml",), _face_definition, _load_face,
+               describe.describe_face),
     FileFormat("gbsd", "MPEG-21 gBSD (bitstream syntax description)", (".gbsd.xml",), _gbsd,
-               _load_gbsd),
+               _load_gbsd, describe.describe_gbsd),
     FileFormat("mesh", "mesh file", (".obj", ".ply", ".gltf", ".glb", ".stl", ".off"), _mesh,
-               _load_mesh),
+               _load_mesh, describe.describe_mesh),
     FileFormat("mp4", "MP4 video", (".mp4", ".m4v", ".mov"), _mp4, native=False),
     FileFormat("webm", "WebM video", (".webm",), _webm, native=False),
     FileFormat("png", "PNG picture", (".png",), _png, native=False),
@@ -263,7 +267,7 @@ class FormatRegistry:
         if found is None:
             raise WrongFormatError(f"{os.fspath(path)}: not a file facecast knows; {who}")
         advice = f" (did you mean {hint[found.name]}?)" if hint and found.name in hint else ""
-        raise WrongFormatError(f"{os.fspath(path)} is {_article(found.title)}; {who}{advice}")
+        raise WrongFormatError(f"{os.fspath(path)} is {article(found.title)}; {who}{advice}")
 
     def load(self, path: str | os.PathLike, *names: str, reader: str | None = None,
              hint: dict[str, str] | None = None) -> Any:
@@ -281,7 +285,8 @@ class FormatRegistry:
         return f"{fmt.title} ({', '.join(fmt.suffixes)})"
 
 
-def _article(title: str) -> str:
+def article(title: str) -> str:
+    """A format's title with its indefinite article ("an MPEG-4 ...", "a face ...")."""
     return ("an " if title[:1].lower() in "aeiou" or title.startswith(("MPEG", "FBA", "SVG",
                                                                        "MP4", "HTML"))
             else "a ") + title
