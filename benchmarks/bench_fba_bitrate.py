@@ -16,8 +16,10 @@ import numpy as np
 from timing import best_of
 
 from facecast.codec.fap_text import read_fap
+from facecast.codec.fba import ranges
 from facecast.codec.fba.decoder import decode_fba
-from facecast.codec.fba.encoder import encode_fba
+from facecast.codec.fba.encoder import EncodeOptions, encode_fba
+from facecast.codec.fba.predictive import PredictiveEncoder
 from facecast.codec.fba.scalable import encode_scalable
 from facecast.codec.gbsd import gbsd_bytes
 from facecast.model.fap_sequence import FapSequence
@@ -81,12 +83,10 @@ def free_tables_bound(seq: FapSequence, q: int, intra: int, planes: bool) -> flo
     With the decoded values, fap_quant and intra frames fixed, the predicted symbols are fixed,
     and the arithmetic code's length then depends only on the models' sizes: no encoder of the
     syntax can go below this."""
-    from facecast.codec.fba import ranges
-    from facecast.codec.fba.encoder import _Encoder
-
-    enc = _Encoder(seq, q, intra, planes, tables="tight")
+    options = EncodeOptions(fap_quant=q, intra_period=intra, plane_start_codes=planes)
+    enc = PredictiveEncoder(seq, options, tables="tight")
     size = len(enc.run())
-    markers = sum(1 for i in range(ranges.FIRST_LOW, 68) if ranges._COUNTER[i] % 4 == 0)
+    markers = ranges.MARKERS
     starts = np.flatnonzero(enc.intra)
     bits = sum(4 * (markers + ranges.V_BITS * int(enc.mask[k, 2:].sum())) for k in starts)
     return size - bits / 8

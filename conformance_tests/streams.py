@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from facecast.codec.fba import arith
-from facecast.codec.fba.decoder import N_MODELS, _Context, _Decoder
+from facecast.codec.fba import arith, decode_fba
+from facecast.codec.fba.predictive import N_MODELS, Context
 from facecast.mpeg4.faps import GROUP_BOUNDS, NUM_FAPS
 
 
@@ -61,13 +61,13 @@ class Frame:
 
 def vector_frames(data: bytes) -> list[Frame]:
     """The frames of a valid stream, each with its plane data bits."""
-    dec = _Decoder(data, None)
-    dec.trace = []
-    dec.run()
+    events = []
+    decode_fba(data, trace=events.append)
     big = int.from_bytes(data, "big")
     total = len(data) * 8
     out = []
-    for _, start, plane_start, end in dec.trace:
+    for event in events:
+        start, plane_start, end = event.start, event.plane_start, event.end
         is_intra = (big >> (total - start - 1)) & 1
         n = end - plane_start
         out.append(Frame(bool(is_intra), (big >> (total - end)) & ((1 << n) - 1), n))
@@ -179,7 +179,7 @@ def random_stream(frames: int, seed: int = 0, v: int = 31, fap_quant: int = 1) -
     w.start_code(0xBA, stuffing=False)
     mask = _intra_header(w, fap_quant, v)
     bounds = np.full((4, NUM_FAPS), v * 60, dtype=np.int64)
-    ctx = _Context(fap_quant, mask, bounds)
+    ctx = Context(fap_quant, mask, bounds)
     assert len(ctx.psizes) == N_MODELS
     # The bits of all segments, built in one buffer: header bits first, then random bits.
     header_bits = w.n

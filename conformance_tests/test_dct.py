@@ -16,16 +16,15 @@ from hypothesis import strategies as st
 
 from facecast.codec.fap_text import read_fap
 from facecast.codec.fba import BitstreamError, dct, decode_fba
-from facecast.codec.fba.bits import BitReader
+from facecast.codec.fba.bits import BitReader, BitWriter
 from facecast.codec.fba.encoder import (
     EncoderError,
     EncoderWarning,
-    _Bits,
-    _Encoder,
     encode_fba,
     frame_rate_fields,
     write_intra_fields,
 )
+from facecast.codec.fba.syntax import assemble
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import QUANT_STEPS
 
@@ -188,18 +187,18 @@ def test_the_bound_is_reached_by_its_worst_case(n) -> None:
 
 
 def test_exp_golomb_codes() -> None:
-    w = _Bits()
+    w = BitWriter()
     values = [0, 1, 2, 3, 7, 8, 1000, 2**30]
     for v in values:
-        dct.write_ue(w, v)
+        w.ue(v)
     signed = [0, 1, -1, 2, -2, 12345, -99999]
     for v in signed:
-        dct.write_se(w, v)
+        w.se(v)
     assert bytes(w.bits[:12]) == bytes([1, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0])  # ue 0..3
     data = np.packbits(np.frombuffer(bytes(w.bits), dtype=np.uint8)).tobytes()
     r = BitReader(data)
-    assert [dct.read_ue(r, "x") for _ in values] == values
-    assert [dct.read_se(r, "x") for _ in signed] == signed
+    assert [r.ue("x") for _ in values] == values
+    assert [r.se("x") for _ in signed] == signed
 
 
 def test_syntax_of_a_small_stream() -> None:
@@ -227,12 +226,12 @@ def test_syntax_of_a_small_stream() -> None:
         assert r.read(2, "") == 0
     assert r.read(1, "") == 0 and r.read(1, "") == 1  # suggested_gender, coding_type DCT
     assert r.read(4, "") == 15
-    assert dct.read_se(r, "") == 40  # DC = 4 * 40 / QP 4, orthonormal
-    assert dct.read_ue(r, "") == 0  # no AC level
+    assert r.se("") == 40  # DC = 4 * 40 / QP 4, orthonormal
+    assert r.ue("") == 0  # no AC level
     assert r.read(1, "") == 0 and r.read(2, "") == 1 and r.read(1, "") == 0  # P, mask, skip
     assert r.read(4, "") == 3
-    assert dct.read_se(r, "") == 20 - 40  # DC of 4 frames = 2 * 40 / 4, predicted
-    assert dct.read_ue(r, "") == 0
+    assert r.se("") == 20 - 40  # DC of 4 frames = 2 * 40 / 4, predicted
+    assert r.ue("") == 0
     assert np.array_equal(decode_fba(data).values, values)
 
 
@@ -258,10 +257,10 @@ def test_syntax_of_fap1_and_fap2() -> None:
     for _ in range(3):
         held = r.read(1, "")
         fields.append(("v", held, None if held else (r.read(4, ""), r.read(4, "")),
-                       dct.read_se(r, ""), r.read(1, "")))
+                       r.se(""), r.read(1, "")))
         held = r.read(1, "")
         fields.append(("e", held, None if held else (r.read(3, ""), r.read(3, "")),
-                       dct.read_se(r, ""), dct.read_se(r, ""), r.read(1, ""), r.read(1, "")))
+                       r.se(""), r.se(""), r.read(1, ""), r.read(1, "")))
     assert fields == [
         ("v", 0, (3, 4), 20, 1), ("e", 0, (2, 6), 10, 32, 0, 1),  # 20 = 40 / 2; 63 -> 32
         ("v", 1, None, -2, 0), ("e", 1, None, 1, 0, 1, 0),  # 21 / 2 -> level 11
@@ -310,7 +309,7 @@ def high_level_stream(fields: list[tuple], fap_quant: int = 1, which: int = 0,
     bits = 4 if which == 0 else 3
     frames = []
     for start in range(0, len(fields), per_segment):
-        w = _Bits()
+        w = BitWriter()
         intra = start == 0
         w.write(int(intra), 1)
         w.write(1, 2)
@@ -329,11 +328,11 @@ def high_level_stream(fields: list[tuple], fap_quant: int = 1, which: int = 0,
             w.write(f[1], bits)
             deltas, flags = (f[2:3], f[3:]) if which == 0 else (f[2:4], f[4:])
             for d in deltas:
-                dct.write_se(w, d)
+                w.se(d)
             for flag in flags:
                 w.write(flag, 1)
         frames.append(w.bits)
-    data, _ = _Encoder._assemble(frames, [False] * len(frames))
+    data, _ = assemble(frames, [False] * len(frames))
     return data
 
 

@@ -15,11 +15,9 @@ from conformance_tests.test_dct import read, sequences, xface
 from conformance_tests.test_scalable import _adapt, base_layer_only
 from facecast.codec.fba import BitstreamError, dct
 from facecast.codec.fba.scalable import (
-    _ENTRY,
-    _HEAD,
-    MAGIC,
     decode_scalable,
     encode_scalable,
+    layer_offset,
     scalable_layers,
 )
 from facecast.codec.gbsd import Unit
@@ -119,7 +117,7 @@ def test_dropping_the_temporal_layer_keeps_the_base_exactly() -> None:
 
 
 def _layer_table_offset(k: int) -> int:
-    return len(MAGIC) + _HEAD.size + _ENTRY.size * k
+    return layer_offset(k)
 
 
 def test_bad_codings_in_the_layer_table_are_refused() -> None:

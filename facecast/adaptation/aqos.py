@@ -31,10 +31,9 @@ from facecast.adaptation.decision import (
     StackFunction,
 )
 from facecast.codec.fba.scalable import (
-    _ENTRY,
-    _HEAD,
     HIGH_LEVEL_CODE,
-    MAGIC,
+    Header,
+    Layer,
     decode_scalable,
     scalable_layers,
     scalable_units,
@@ -81,10 +80,10 @@ def compute_aqos(data: bytes, path=None) -> Aqos:
     """The AQoS description of a scalable stream, from its units and its decoded values."""
     seq = decode_scalable(data, path)
     layers = scalable_layers(data)
-    n_temporal = data[len(MAGIC) + 2]
+    n_temporal = Header.parse(data, path).n_temporal
     duration = seq.duration if seq.duration > 0 else 1.0
     fps_values = (seq.fps, seq.fps / 2) if n_temporal == 2 else (seq.fps,)
-    by_layer: dict[int, int] = {lay.ident: _ENTRY.size for lay in layers}
+    by_layer: dict[int, int] = {lay.ident: Layer.SIZE for lay in layers}
     for ident, _seg, _start, length in scalable_units(data, path):
         by_layer[ident] = by_layer.get(ident, 0) + length
     present = seq.mask
@@ -113,7 +112,7 @@ def compute_aqos(data: bytes, path=None) -> Aqos:
     pins["QUALITY"] = Pin("QUALITY", "output")
     pins["COST_FULL"] = Pin("COST_FULL", "output", unit="FAP values/s")
     modules: list = []
-    head_bytes = len(MAGIC) + _HEAD.size
+    head_bytes = Header.TABLE_OFFSET
     fixed = {k: np.zeros(len(fps_values)) for k in ("BITRATE", "COST", "DIST", "ENERGY")}
     half_dist = _distortion(seq, np.ones(68, dtype=bool), True) if n_temporal == 2 else None
     for j in range(len(fps_values)):

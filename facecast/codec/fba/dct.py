@@ -25,11 +25,12 @@ and stuffing before it, as for frames), then the end code. A segment is:
   ``expression_select1`` (3) and ``expression_select2`` (3), each 0..6; se(intensity1 level
   delta); se(intensity2 level delta); ``init_face`` (1); ``expression_def`` (1).
 
-ue/se are the Exp-Golomb codes of H.264 (ue(v): v + 1 in binary after as many '0's as it has
-bits minus one; se(v) = ue(2v - 1) for v > 0, ue(-2v) otherwise). Coefficients are the
-orthonormal DCT-II (``scipy.fft.dct(norm="ortho")``) of the FAP's values over the segment;
-coefficient k is quantised with step ``QP * fap_quant * WEIGHTS[k]`` using the sheet's
-quantiser; the decoder scales the levels back, applies the inverse DCT and rounds to integers.
+ue/se are the Exp-Golomb codes of H.264 (``bits.BitWriter.ue``/``se``: ue(v) is v + 1 in
+binary after as many '0's as it has bits minus one; se(v) = ue(2v - 1) for v > 0, ue(-2v)
+otherwise). Coefficients are the orthonormal DCT-II (``scipy.fft.dct(norm="ortho")``) of the
+FAP's values over the segment; coefficient k is quantised with step
+``QP * fap_quant * WEIGHTS[k]`` using the sheet's quantiser (``syntax.quantise``); the decoder
+scales the levels back, applies the inverse DCT and rounds to integers.
 
 FAP 1 and FAP 2 are carried exactly as the predictive mode quantises them: selects as is, the
 blend and the intensities as levels of step ``fap_quant`` clamped to
@@ -41,19 +42,40 @@ expression) or a level outside 0..(63 + fap_quant // 2) // fap_quant is a corrup
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import scipy.fft
 
-from facecast.codec.fba.errors import BitstreamError
+from facecast.codec.fba.bits import BitReader, BitWriter
+from facecast.codec.fba.syntax import (
+    CODING_DCT,
+    EncodeOptions,
+    EncoderWarning,
+    frame_rate_fields,
+    frame_skips,
+    frame_stream,
+    quantise,
+    weight_levels,
+    weight_max,
+    write_intra_fields,
+    write_temporal_header,
+)
+from facecast.errors import BitstreamError
+from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import NUM_FAPS, QUANT_STEPS
-from facecast.mpeg4.visemes import BLEND_MAX, EXPRESSION_SELECT_MAX, VISEME_SELECT_MAX
+from facecast.mpeg4.visemes import EXPRESSION_SELECT_MAX, VISEME_SELECT_MAX
+
+__all__ = ["SEGMENT", "WEIGHTS", "VALUE_LIMIT", "DctState", "encode_dct", "error_bound",
+           "forward", "high_level_levels", "inverse", "max_error", "quantise", "read_column",
+           "read_high_level", "read_segment", "steps", "weight_max", "write_high_level",
+           "write_levels"]
 
 SEGMENT = 16
 #: Step weight per DCT frequency k (DC first): 1 + k/8, so higher frequencies get coarser
 #: steps (chosen on the talking-face benchmark: lower bitrate than arithmetic mode at about the
 #: same RMS error; see conformance_tests/README.md, "DCT profile").
 WEIGHTS = 1.0 + np.arange(SEGMENT) / 8.0
-MAX_ZEROS = 31  # longest Exp-Golomb prefix the decoder accepts
 VALUE_LIMIT = 1 << 40  # a reconstructed value beyond this is a corrupt stream
 _QP = np.asarray(QUANT_STEPS, dtype=np.float64)
 
@@ -62,13 +84,6 @@ def steps(fap_quant: int, n: int) -> np.ndarray:
     """Quantiser steps (n x 68) of the coefficients of an n-frame segment."""
     q = fap_quant or 1
     return WEIGHTS[:n, None] * (_QP * q)[None, :]
-
-
-def quantise(x: np.ndarray, step: np.ndarray) -> np.ndarray:
-    """The sheet's quantiser: 0 if |x| <= step/2, else floor((|x| + step/2)/step), signed."""
-    a = np.abs(x)
-    level = np.where(a <= step / 2.0, 0.0, np.floor((a + step / 2.0) / step))
-    return (np.sign(x) * level).astype(np.int64)
 
 
 def forward(values: np.ndarray) -> np.ndarray:
@@ -99,62 +114,42 @@ def max_error(fap_quant: int) -> np.ndarray:
     return np.maximum.reduce([error_bound(fap_quant, n) for n in range(1, SEGMENT + 1)])
 
 
-def weight_max(fap_quant: int) -> int:
-    """Largest level of the FAP 1 blend and the FAP 2 intensities (as in predictive mode)."""
-    q = fap_quant or 1
-    return (BLEND_MAX + q // 2) // q
-
-
-def high_level_levels(seq, fap_quant: int) -> tuple[np.ndarray, np.ndarray, int]:
+def high_level_levels(seq: FapSequence, fap_quant: int) -> tuple[np.ndarray, np.ndarray, int]:
     """The FAP 1 (n x 4) and FAP 2 (n x 6) fields as coded: selects and bits as is (bits
     normalised to 0/1), blend and intensities quantised with step fap_quant by the sheet's
     quantiser and clamped to ``weight_max`` levels, exactly as the predictive encoder does;
     and how many weights were clamped."""
-    from facecast.codec.fba.encoder import quantise as quantise_weight
-
-    q = fap_quant or 1
-    top = weight_max(q)
     vis = np.asarray(seq.visemes, dtype=np.int64).copy()
     ex = np.asarray(seq.expressions, dtype=np.int64).copy()
     clamped = 0
     for arr, cols in ((vis, (2,)), (ex, (1, 3))):
         for c in cols:
-            lev = quantise_weight(arr[:, c], q)
-            clamped += int(np.count_nonzero(lev > top))
-            arr[:, c] = np.minimum(lev, top)
+            arr[:, c], over = weight_levels(arr[:, c], fap_quant)
+            clamped += int(np.count_nonzero(over))
     vis[:, 3] = vis[:, 3] != 0
     ex[:, 4:] = ex[:, 4:] != 0
     return vis, ex, clamped
 
 
 # ---------------------------------------------------------------------- writing
-def write_ue(w, v: int) -> None:
-    v += 1
-    w.write(v, 2 * v.bit_length() - 1)
-
-
-def write_se(w, v: int) -> None:
-    write_ue(w, 2 * v - 1 if v > 0 else -2 * v)
-
-
-def write_levels(w, levels: np.ndarray, dc: np.ndarray) -> None:
+def write_levels(w: BitWriter, levels: np.ndarray, dc: np.ndarray) -> None:
     """The coefficient data of one segment: levels (n x m, masked FAPs), dc (m) coded DC."""
     for j in range(levels.shape[1]):
-        write_se(w, int(dc[j]))
+        w.se(int(dc[j]))
         ac = levels[1:, j]
         nz = np.flatnonzero(ac)
-        write_ue(w, len(nz))
+        w.ue(len(nz))
         last = -1
         for pos in nz:
             lev = int(ac[pos])
-            write_ue(w, int(pos) - last - 1)
-            write_ue(w, abs(lev) - 1)
+            w.ue(int(pos) - last - 1)
+            w.ue(abs(lev) - 1)
             w.write(int(lev < 0), 1)
             last = int(pos)
 
 
-def write_high_level(w, vis: np.ndarray | None, ex: np.ndarray | None, prev_vis: np.ndarray,
-                     prev_ex: np.ndarray) -> None:
+def write_high_level(w: BitWriter, vis: np.ndarray | None, ex: np.ndarray | None,
+                     prev_vis: np.ndarray, prev_ex: np.ndarray) -> None:
     """The FAP 1/2 fields of the frames of one segment (vis n x 4 and ex n x 6 as from
     ``high_level_levels``, None when not masked); prev_vis (select1, select2, blend level) and
     prev_ex (select1, intensity1, select2, intensity2 levels) are the prediction, updated."""
@@ -167,7 +162,7 @@ def write_high_level(w, vis: np.ndarray | None, ex: np.ndarray | None, prev_vis:
             if not held:
                 w.write(int(cur[0]), 4)
                 w.write(int(cur[1]), 4)
-            write_se(w, int(cur[2] - prev_vis[2]))
+            w.se(int(cur[2] - prev_vis[2]))
             w.write(int(cur[3]), 1)
             prev_vis[:] = cur[:3]
         if ex is not None:
@@ -177,44 +172,18 @@ def write_high_level(w, vis: np.ndarray | None, ex: np.ndarray | None, prev_vis:
             if not held:
                 w.write(int(cur[0]), 3)
                 w.write(int(cur[2]), 3)
-            write_se(w, int(cur[1] - prev_ex[1]))
-            write_se(w, int(cur[3] - prev_ex[3]))
+            w.se(int(cur[1] - prev_ex[1]))
+            w.se(int(cur[3] - prev_ex[3]))
             w.write(int(cur[4]), 1)
             w.write(int(cur[5]), 1)
             prev_ex[:] = cur[:4]
 
 
-def encode_dct(seq, fap_quant: int = 1, intra_period: int = 0,
-               plane_start_codes: bool = False) -> bytes:
-    """Encode a FapSequence in the DCT profile (see the module docstring)."""
-    import warnings
-
-    from facecast.codec.fba.encoder import (
-        EncoderError,
-        EncoderWarning,
-        _Bits,
-        _Encoder,
-        _looks_like_code,
-        frame_rate_fields,
-        write_intra_fields,
-    )
-
-    if not isinstance(fap_quant, (int, np.integer)) or not 1 <= fap_quant <= 31:
-        raise EncoderError(f"fap_quant must be an integer 1..31, not {fap_quant!r}")
-    if not isinstance(intra_period, (int, np.integer)) or intra_period < 0:
-        raise EncoderError(f"intra_period must be an integer >= 0, not {intra_period!r}")
-    q = int(fap_quant)
-    n = seq.n_frames
-    numbers = np.asarray(seq.frame_numbers, dtype=np.int64)
-    skips = np.empty(n, dtype=np.int64)
-    if n:
-        skips[0] = numbers[0]
-        skips[1:] = np.diff(numbers) - 1
-        if np.any(skips < 0):
-            raise EncoderError("frame_numbers must be increasing from 0 or more")
-    mask = seq.mask
-    values = np.where(mask, np.asarray(seq.values, dtype=np.float64), 0.0)
-    # Segments: at most 16 frames, cut at mask changes and at skipped frames.
+def _segments(mask: np.ndarray, skips: np.ndarray, intra_period: int
+              ) -> list[tuple[int, int, bool]]:
+    """(start, stop, intra) of each segment: at most 16 frames, cut at mask changes and at
+    skipped frames."""
+    n = len(skips)
     segs: list[tuple[int, int, bool]] = []
     last_intra = 0
     k = 0
@@ -229,7 +198,16 @@ def encode_dct(seq, fap_quant: int = 1, intra_period: int = 0,
             last_intra = k
         segs.append((k, stop, bool(intra)))
         k = stop
-    rate, seconds, offset = frame_rate_fields(seq.fps)
+    return segs
+
+
+def encode_dct(seq: FapSequence, options: EncodeOptions) -> bytes:
+    """Encode a FapSequence in the DCT profile (see the module docstring)."""
+    q = options.q
+    skips = frame_skips(seq.frame_numbers)
+    mask = seq.mask
+    values = np.where(mask, np.asarray(seq.values, dtype=np.float64), 0.0)
+    rate = frame_rate_fields(seq.fps)
     vis, ex, clamped = high_level_levels(seq, q)
     if clamped:
         warnings.warn(f"FBA encoder: {clamped} values beyond what the bitstream can carry were "
@@ -238,26 +216,12 @@ def encode_dct(seq, fap_quant: int = 1, intra_period: int = 0,
     prev_vis = np.zeros(3, dtype=np.int64)
     prev_ex = np.zeros(4, dtype=np.int64)
     frames: list[bytearray] = []
-    for start, stop, intra in segs:
-        w = _Bits()
-        w.write(int(intra), 1)
-        w.write(1, 2)
-        if intra:
-            w.write(1, 1)
-            w.write(rate, 8)
-            w.write(seconds, 4)
-            w.write(offset, 1)
-            w.write(0, 1)
-        skip = int(skips[start])
-        w.write(int(skip > 0), 1)
-        if skip:
-            while skip >= 15:
-                w.write(15, 4)
-                skip -= 15
-            w.write(skip, 4)
+    for start, stop, intra in _segments(mask, skips, int(options.intra_period)):
+        w = BitWriter()
+        write_temporal_header(w, intra, rate, int(skips[start]))
         m = mask[start]
         if intra:
-            write_intra_fields(w, q, m, coding_type=1)
+            write_intra_fields(w, q, m, coding_type=CODING_DCT)
             prev_vis[:] = 0
             prev_ex[:] = 0
         length = stop - start
@@ -271,13 +235,7 @@ def encode_dct(seq, fap_quant: int = 1, intra_period: int = 0,
         write_high_level(w, vis[start:stop] if m[0] else None,
                          ex[start:stop] if m[1] else None, prev_vis, prev_ex)
         frames.append(w.bits)
-    plane = [bool(plane_start_codes)] * len(frames)
-    while True:
-        data, starts = _Encoder._assemble(frames, plane)
-        bad = [i for i, p in enumerate(starts) if not plane[i] and _looks_like_code(data, p)]
-        if not bad:
-            return data
-        plane[bad[0]] = True
+    return frame_stream(frames, options.plane_start_codes)
 
 
 # ---------------------------------------------------------------------- reading
@@ -287,6 +245,7 @@ class DctState:
 
     def __init__(self, fap_quant: int, mask: np.ndarray) -> None:
         self.fap_quant = fap_quant
+        self.mask = mask
         self.low = (np.flatnonzero(mask[2:]) + 2).astype(np.int64)
         self.prev_dc = np.zeros(NUM_FAPS, dtype=np.int64)
         self.has_vis = bool(mask[0])
@@ -297,36 +256,21 @@ class DctState:
         self.prev_ex = np.zeros(4, dtype=np.int64)  # select1, intensity1, select2, intensity2
 
 
-def read_ue(r, what: str) -> int:
-    at = r.pos
-    zeros = 0
-    while not r.bit(what):
-        zeros += 1
-        if zeros > MAX_ZEROS:
-            raise r.error(f"Exp-Golomb code of {what} longer than {MAX_ZEROS} zeros", at)
-    return (1 << zeros) - 1 + (r.read(zeros, what) if zeros else 0)
-
-
-def read_se(r, what: str) -> int:
-    v = read_ue(r, what)
-    return (v + 1) >> 1 if v & 1 else -(v >> 1)
-
-
-def read_column(r, n: int, what: str, where: str = "", **at) -> np.ndarray:
+def read_column(r: BitReader, n: int, what: str, where: str = "", **at) -> np.ndarray:
     """The levels (n) of one FAP's coefficients: the coded DC (se), then the AC run-levels.
 
     ``where`` ends the error messages, ``at`` goes to ``r.error`` (the FBA reader's frame)."""
     levels = np.zeros(n, dtype=np.int64)
-    levels[0] = read_se(r, f"the DC level of {what}")
-    count = read_ue(r, f"the number of AC levels of {what}")
+    levels[0] = r.se(f"the DC level of {what}")
+    count = r.ue(f"the number of AC levels of {what}")
     if count > n - 1:
         raise r.error(f"{count} AC levels for {what} in a {n}-frame segment{where}", **at)
     pos = 0
     for _ in range(count):
-        pos += read_ue(r, f"an AC run of {what}")
+        pos += r.ue(f"an AC run of {what}")
         if pos >= n - 1:
             raise r.error(f"AC run of {what} beyond the {n}-frame segment{where}", **at)
-        mag = read_ue(r, f"an AC level of {what}") + 1
+        mag = r.ue(f"an AC level of {what}") + 1
         levels[pos + 1] = -mag if r.bit(f"the sign of an AC level of {what}") else mag
         pos += 1
     if np.abs(levels).max(initial=0) > VALUE_LIMIT:
@@ -334,7 +278,7 @@ def read_column(r, n: int, what: str, where: str = "", **at) -> np.ndarray:
     return levels
 
 
-def _read_select(r, bits: int, top: int, name: str, frame: int) -> int:
+def _read_select(r: BitReader, bits: int, top: int, name: str, frame: int) -> int:
     at = r.pos
     v = r.read(bits, f"{name} of frame {frame}")
     if v > top:
@@ -342,9 +286,9 @@ def _read_select(r, bits: int, top: int, name: str, frame: int) -> int:
     return v
 
 
-def _read_weight(r, state: DctState, prev: int, name: str, frame: int) -> int:
+def _read_weight(r: BitReader, state: DctState, prev: int, name: str, frame: int) -> int:
     at = r.pos
-    delta = read_se(r, f"the {name} level delta of frame {frame}")
+    delta = r.se(f"the {name} level delta of frame {frame}")
     level = prev + delta
     if not 0 <= level <= state.weight_max:
         raise r.error(f"{name} level {level} (delta {delta}) is outside 0..{state.weight_max} "
@@ -352,7 +296,8 @@ def _read_weight(r, state: DctState, prev: int, name: str, frame: int) -> int:
     return level
 
 
-def read_high_level(r, state: DctState, n: int, index: int) -> tuple[np.ndarray, np.ndarray]:
+def read_high_level(r: BitReader, state: DctState, n: int, index: int
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """The FAP 1 (n x 4) and FAP 2 (n x 6) fields of the n frames of a segment starting at
     frame ``index``, blend and intensities scaled back (level * fap_quant); zeros when not
     masked. Updates the prediction in ``state``. Errors name the frame they happen in."""
@@ -387,7 +332,7 @@ def read_high_level(r, state: DctState, n: int, index: int) -> tuple[np.ndarray,
     return vis, ex
 
 
-def read_segment(r, state: DctState, intra: bool, index: int
+def read_segment(r: BitReader, state: DctState, intra: bool, index: int
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Decode one segment: its length, coefficients and FAP 1/2 fields; the low-level values
     (n x 68, int64), the FAP 1 fields (n x 4) and the FAP 2 fields (n x 6)."""

@@ -1,5 +1,7 @@
-"""BitstreamError: a malformed, truncated or unsupported FBA bitstream (see facecast.errors)."""
+"""The FBA codec's errors: BitstreamError (a malformed, truncated or unsupported stream, see
+facecast.errors), EncoderError and EncoderWarning (see ``syntax``)."""
 
+from facecast.codec.fba.syntax import EncoderError, EncoderWarning
 from facecast.errors import BitstreamError
 
-__all__ = ["BitstreamError"]
+__all__ = ["BitstreamError", "EncoderError", "EncoderWarning"]

@@ -23,7 +23,7 @@ from facecast.mpeg4.faps import NUM_FAPS
 
 _LN2 = log(2.0)
 _HORIZONS = (0, 1, 3, 7)
-_MARKERS = int(sum(1 for i in range(ranges.FIRST_LOW, NUM_FAPS) if ranges._COUNTER[i] % 4 == 0))
+_MARKERS = ranges.MARKERS
 _V_MAX = (1 << ranges.V_BITS) - 1
 
 

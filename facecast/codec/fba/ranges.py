@@ -33,11 +33,11 @@ DEFAULT_BOUNDS = np.stack([
 DEFAULT_BOUNDS.flags.writeable = False
 
 #: For FAPs 3..68 (0-based 2..67): position within its group (the marker counter).
-_COUNTER = np.zeros(len(I_RANGES), dtype=np.int64)
+COUNTER = np.zeros(len(I_RANGES), dtype=np.int64)
 for _g in range(1, len(GROUP_BOUNDS) - 1):
-    _COUNTER[GROUP_BOUNDS[_g]:GROUP_BOUNDS[_g + 1]] = np.arange(
+    COUNTER[GROUP_BOUNDS[_g]:GROUP_BOUNDS[_g + 1]] = np.arange(
         GROUP_BOUNDS[_g + 1] - GROUP_BOUNDS[_g])
-_COUNTER.flags.writeable = False
+COUNTER.flags.writeable = False
 FIRST_LOW = GROUP_BOUNDS[1]
 
 
@@ -74,4 +74,20 @@ def read_tables(data: np.ndarray, nbits: int, pos: int, flags: int, mask: np.nda
     position within the group is a multiple of 4 (masked or not), a 5-bit v for every masked
     FAP, stored as v * 60. Returns (bit position, status, table, 0-based FAP index of a failure).
     """
-    return _read_tables(data, nbits, pos, flags, mask, _COUNTER, FIRST_LOW, bounds)
+    return _read_tables(data, nbits, pos, flags, mask, COUNTER, FIRST_LOW, bounds)
+
+
+#: Marker bits of one range table (one every four FAPs of a group, masked or not).
+MARKERS = int(sum(1 for i in range(FIRST_LOW, len(COUNTER)) if COUNTER[i] % 4 == 0))
+
+
+def write_tables(w, flags: int, vs: np.ndarray, mask: np.ndarray) -> None:
+    """Write the range tables the four flags announce (4 x 68 v values) to a BitWriter."""
+    for t in range(4):
+        if not (flags >> (3 - t)) & 1:
+            continue
+        for idx in range(FIRST_LOW, len(COUNTER)):
+            if COUNTER[idx] % 4 == 0:
+                w.write(1, 1)
+            if mask[idx]:
+                w.write(int(vs[t, idx]), V_BITS)
