@@ -3,7 +3,7 @@
 Big-endian, version 2 (documented in conformance_tests/README.md)::
 
     magic          8 bytes  00 00 01 B2 'F' 'C' 'S' '1'  (a user-data start code and a tag)
-    header         Header.FORMAT = ">BBBHHHIB", Header.SIZE = 12 bytes:
+    header         Header.FORMAT = ">BBBHHHIB", Header.SIZE = 14 bytes:
       version        u8   2 (the only version decoded)
       n_layers       u8   entries in the layer table
       n_temporal     u8   1 (every frame) or 2 (even frames base, odd frames enhancement)
