@@ -95,7 +95,7 @@ def test_the_range_rule() -> None:
 
 def test_the_registry_is_a_table_of_codings() -> None:
     assert isinstance(CODINGS, tuple)
-    assert [c.name for c in CODINGS] == ["scalable", "dct", "arithmetic"]
+    assert [c.name for c in CODINGS] == ["scalable", "arithmetic", "dct"]
     with pytest.raises(dataclasses.FrozenInstanceError):
         CODINGS[0].name = "other"  # type: ignore[misc]
     for path, name in (("anger40-q2-i10.fba", "arithmetic"), ("anger40-dct-q2-i16.fba", "dct"),

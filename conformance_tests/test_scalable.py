@@ -31,7 +31,7 @@ def _sequence() -> FapSequence:
         return read_fap(XFACE / "anger.fap")
 
 
-def _adapt(data: bytes, units: list[Unit], keep_unit, header: dict[str, int]) -> bytes:
+def adapt_units(data: bytes, units: list[Unit], keep_unit, header: dict[str, int]) -> bytes:
     """Byte-copy adaptation: keep the units ``keep_unit`` accepts, rewrite header fields."""
     head = units[0]
     params = [c for c in head.children if isinstance(c, Parameter)]
@@ -53,7 +53,7 @@ def base_layer_only(data: bytes, units: list[Unit]) -> bytes:
     def base(unit: Unit) -> bool:
         return "T1" not in (unit.marker or "").split()
 
-    return _adapt(data, units, base, {
+    return adapt_units(data, units, base, {
         "n_layers": sum(base(u) for u in layer_units), "n_temporal": 1,
         "fps_den": header["fps_den"] * 2, "segment_frames": header["segment_frames"] // 2,
         "total_frames": (header["total_frames"] + 1) // 2})
@@ -104,7 +104,7 @@ def test_dropping_loa_layers_decodes_to_the_reduced_animation(level):
         return tokens["L"] <= keep_level or tokens["R"] in (4, 7)  # head and FAP 1/2 stay
 
     n_layers = sum(kept(u) for u in layer_units)
-    adapted = _adapt(data, units, kept, {"n_layers": n_layers})
+    adapted = adapt_units(data, units, kept, {"n_layers": n_layers})
     got = decode_scalable(adapted)
     full = decode_scalable(data)
     keep = loa_mask(level)
@@ -234,7 +234,7 @@ def test_fap1_and_fap2_ride_in_the_high_level_layer():
     def no_high(unit: Unit) -> bool:
         return not (unit.marker or "").startswith("R7 ")
 
-    adapted = _adapt(data, units, no_high, {"n_layers": sum(no_high(u) for u in layer_units)})
+    adapted = adapt_units(data, units, no_high, {"n_layers": sum(no_high(u) for u in layer_units)})
     got = decode_scalable(adapted)
     assert not got.mask[:, :2].any()
     assert np.array_equal(got.mask[:, 2:], full.mask[:, 2:])

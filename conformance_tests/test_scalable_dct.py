@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conformance_tests.test_dct import read, sequences, xface
-from conformance_tests.test_scalable import _adapt, base_layer_only
+from conformance_tests.test_scalable import adapt_units, base_layer_only
 from facecast.codec.fba import BitstreamError, dct
 from facecast.codec.fba.scalable import (
     decode_scalable,
@@ -98,7 +98,7 @@ def test_dropping_loa_layers_decodes_to_the_reduced_animation(level) -> None:
         return tokens["L"] <= keep_level or tokens["R"] in (4, 7)
 
     layer_units = [u for u in units[1:] if u.label.endswith("Layer")]
-    adapted = _adapt(data, units, kept, {"n_layers": sum(kept(u) for u in layer_units)})
+    adapted = adapt_units(data, units, kept, {"n_layers": sum(kept(u) for u in layer_units)})
     got, full = decode_scalable(adapted), decode_scalable(data)
     assert np.array_equal(got.mask, full.mask & loa_mask(level))
     assert np.array_equal(np.where(got.mask, got.values, 0), np.where(got.mask, full.values, 0))

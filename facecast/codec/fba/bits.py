@@ -98,8 +98,17 @@ class BitReader:
         vary): a start code is recognised when the 24-bit prefix 0x000001 sits at the next byte
         boundary, or, from an aligned position, right here or after one 0x7F byte.
         """
-        found = start_code_at(self.data, self.pos)
-        return None if found is None else (self.data[found + 3], (found + 4) * 8)
+        pos = self.pos
+        data = self.data
+        byte = (pos + 7) >> 3
+        if pos & 7 == 0:
+            if data[byte:byte + 3] == START_CODE_PREFIX and byte + 3 < len(data):
+                return data[byte + 3], (byte + 4) * 8
+            if byte < len(data) and data[byte] == STUFFING_BYTE:
+                byte += 1
+        if data[byte:byte + 3] == START_CODE_PREFIX and byte + 3 < len(data):
+            return data[byte + 3], (byte + 4) * 8
+        return None
 
     def ends_in_start_code(self) -> bool:
         """Is the rest of the stream stuffing and the first bytes of a start code cut short?"""
@@ -162,20 +171,6 @@ class UnitReader(BitReader):
         if rest and self.read(rest, "padding"):
             raise self.error("the padding at the end of a unit must be zero bits",
                              self.nbits - 1)
-
-
-def start_code_at(data: bytes, pos: int) -> int | None:
-    """Byte offset of a start code prefix that a reader at bit ``pos`` would take (at the next
-    aligned byte, or after one stuffing byte 0x7F from an aligned position), or None."""
-    byte = (pos + 7) >> 3
-    if pos & 7 == 0:
-        if data[byte:byte + 3] == START_CODE_PREFIX and byte + 3 < len(data):
-            return byte
-        if byte < len(data) and data[byte] == STUFFING_BYTE:
-            byte += 1
-    if data[byte:byte + 3] == START_CODE_PREFIX and byte + 3 < len(data):
-        return byte
-    return None
 
 
 class BitWriter:

@@ -20,7 +20,6 @@ from facecast.codec.fba.plain import Trace
 from facecast.codec.fba.predictive import encode_predictive
 from facecast.codec.fba.syntax import (
     CODING_DCT,
-    CODING_PREDICTIVE,
     EncodeOptions,
     EncoderError,
     StreamInfo,
@@ -53,15 +52,15 @@ def _encode_scalable(seq: FapSequence, options: EncodeOptions) -> bytes:
 CODINGS: tuple[Coding, ...] = (
     Coding("scalable", scalable.is_scalable, _encode_scalable, _decode_scalable,
            scalable.describe_scalable),
+    Coding("arithmetic", lambda data: plain.is_plain(data)
+           and plain.first_coding_type(data) != CODING_DCT,
+           encode_predictive, plain.decode_plain, plain.describe_plain),
     Coding("dct", lambda data: plain.is_plain(data)
            and plain.first_coding_type(data) == CODING_DCT,
            encode_dct, plain.decode_plain, plain.describe_plain),
-    Coding("arithmetic", lambda data: plain.is_plain(data)
-           and plain.first_coding_type(data) in (CODING_PREDICTIVE, None),
-           encode_predictive, plain.decode_plain, plain.describe_plain),
 )
 #: The coding that reads (and reports the damage of) a stream no coding recognises.
-FALLBACK = CODINGS[-1]
+FALLBACK = CODINGS[1]
 
 
 def coding_named(name: str) -> Coding:

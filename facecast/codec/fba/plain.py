@@ -186,7 +186,9 @@ class PlainDecoder:
         r = self.r
         index = self.frames.n
         start = r.pos
-        is_intra, skip = self._temporal_header(index, start)
+        is_intra, skip, fps = read_temporal_header(r, index, start)
+        if self.fps is None:
+            self.fps = fps  # the first frame rate met
         plane_start = r.pos
         if is_intra:
             self._intra_header(index)
@@ -204,7 +206,17 @@ class PlainDecoder:
         plane = self.plane
         assert plane is not None
         f = self.frames
-        if isinstance(plane, dct.DctState):
+        if isinstance(plane, Context):
+            n = 1
+            if index >= len(f.numbers):
+                f.grow()
+            read_payload(r, plane, bool(is_intra), index, f.values, f.visemes, f.expressions)
+            f.mask[index] = plane.mask
+            number = self.next_number + skip
+            f.numbers[index] = number
+            self.next_number = number + 1
+            f.n = index + 1
+        else:
             values, visemes, expressions = dct.read_segment(r, plane, bool(is_intra), index)
             n = len(values)
             while index + n > len(f.numbers):
@@ -212,58 +224,15 @@ class PlainDecoder:
             f.values[index:index + n] = values
             f.visemes[index:index + n] = visemes
             f.expressions[index:index + n] = expressions
-        else:
-            n = 1
-            if index >= len(f.numbers):
-                f.grow()
-            read_payload(r, plane, bool(is_intra), index, f.values, f.visemes, f.expressions)
-        f.mask[index:index + n] = plane.mask
-        first = self.next_number + skip
-        f.numbers[index:index + n] = np.arange(first, first + n)
-        self.next_number = first + n
-        f.n = index + n
+            f.mask[index:index + n] = plane.mask
+            first = self.next_number + skip
+            f.numbers[index:index + n] = np.arange(first, first + n)
+            self.next_number = first + n
+            f.n = index + n
         self.resyncing = False
         if self.trace is not None:
-            coding = "dct" if isinstance(plane, dct.DctState) else "arithmetic"
+            coding = "arithmetic" if isinstance(plane, Context) else "dct"
             self.trace(FrameEvent(index, n, start, plane_start, r.pos, bool(is_intra), coding))
-
-    def _temporal_header(self, index: int, start: int) -> tuple[int, int]:
-        """is_intra and the frames skipped; keeps the first frame rate met."""
-        r = self.r
-        is_intra = r.bit("is_intra")
-        obj_mask = r.read(2, "fba_object_mask")
-        if obj_mask == 0:
-            raise r.error("fba_object_mask 0 is reserved (expected 1: FAPs present)", start,
-                          frame=index)
-        if obj_mask & 2:
-            exc = r.error(f"BAP data is not supported (frame {index}: fba_object_mask "
-                          f"{obj_mask})", start, frame=index)
-            exc.unsupported = True
-            raise exc
-        if is_intra:
-            if r.bit("is_frame_rate"):
-                rate = r.read(8, "frame_rate")
-                seconds = r.read(4, "seconds")
-                offset = r.bit("frequency_offset")
-                fps = rate + seconds / 16.0
-                if offset:
-                    fps = fps * 1000.0 / 1001.0
-                if fps <= 0:
-                    raise r.error("frame rate 0", frame=index)
-                if self.fps is None:
-                    self.fps = fps
-            if r.bit("is_time_code"):
-                r.read(11, "time_code hours and minutes")
-                r.marker("in time_code")
-                r.read(6, "time_code seconds")
-        skip = 0
-        if r.bit("skip_frames"):
-            while True:
-                chunk = r.read(4, "number_of_frames_to_skip")
-                skip += chunk
-                if chunk != 15:
-                    break
-        return is_intra, skip
 
     def _intra_header(self, index: int) -> None:
         fap_quant, mask, coding_type = read_intra_fields(self.r)
@@ -274,32 +243,74 @@ class PlainDecoder:
         read_range_tables(self.r, mask, self.bounds, index)
         self.plane = Context(fap_quant, mask, self.bounds)
 
-    # ------------------------------------------------------------------ headers only
-    def first_header(self) -> tuple[float, int, int, bool]:
-        """(fps, fap_quant, coding_type, plane start code first) of the first frame, which
-        must be intra."""
-        r = self.r
-        self.run_start()
-        found = r.peek_start_code()
-        planes = False
-        if found is not None and found[0] in PLANE_START_CODES:
-            r.pos = found[1]
-            planes = True
-        start = r.pos
-        is_intra, _ = self._temporal_header(0, start)
-        if not is_intra:
-            raise r.error("a predicted frame before the first intra frame", start, frame=0)
-        fap_quant, _, coding_type = read_intra_fields(r)
-        return self.fps or DEFAULT_FPS, fap_quant, coding_type, planes
-
     def run_start(self) -> None:
         """Check the object start code and stand after it."""
-        r = self.r
-        data = r.data
-        if len(data) < 4 or data[:3] != START_CODE_PREFIX or data[3] not in OBJECT_START_CODES:
-            raise r.error("expected the fba_object_start_code 0x000001BA (or legacy "
-                          f"0x00000101), found {data[:4].hex() or 'nothing'}", 0)
-        r.pos = 32
+        check_object_start(self.r)
+
+
+def check_object_start(r: BitReader) -> None:
+    """Check the object start code at the start of the data and stand after it."""
+    data = r.data
+    if len(data) < 4 or data[:3] != START_CODE_PREFIX or data[3] not in OBJECT_START_CODES:
+        raise r.error("expected the fba_object_start_code 0x000001BA (or legacy "
+                      f"0x00000101), found {data[:4].hex() or 'nothing'}", 0)
+    r.pos = 32
+
+
+def read_temporal_header(r: BitReader, index: int, start: int) -> tuple[int, int, float | None]:
+    """(is_intra, frames skipped, frame rate or None) of frame ``index``'s temporal header."""
+    is_intra = r.bit("is_intra")
+    obj_mask = r.read(2, "fba_object_mask")
+    if obj_mask == 0:
+        raise r.error("fba_object_mask 0 is reserved (expected 1: FAPs present)", start,
+                      frame=index)
+    if obj_mask & 2:
+        exc = r.error(f"BAP data is not supported (frame {index}: fba_object_mask "
+                      f"{obj_mask})", start, frame=index)
+        exc.unsupported = True
+        raise exc
+    fps = None
+    if is_intra:
+        if r.bit("is_frame_rate"):
+            rate = r.read(8, "frame_rate")
+            seconds = r.read(4, "seconds")
+            offset = r.bit("frequency_offset")
+            fps = rate + seconds / 16.0
+            if offset:
+                fps = fps * 1000.0 / 1001.0
+            if fps <= 0:
+                raise r.error("frame rate 0", frame=index)
+        if r.bit("is_time_code"):
+            r.read(11, "time_code hours and minutes")
+            r.marker("in time_code")
+            r.read(6, "time_code seconds")
+    skip = 0
+    if r.bit("skip_frames"):
+        while True:
+            chunk = r.read(4, "number_of_frames_to_skip")
+            skip += chunk
+            if chunk != 15:
+                break
+    return is_intra, skip, fps
+
+
+def first_header(data: bytes, path: str | os.PathLike | None = None
+                 ) -> tuple[float, int, int, bool]:
+    """(fps, fap_quant, coding_type, plane start code first) of a plain stream's first frame,
+    which must be intra."""
+    r = BitReader(data, path)
+    check_object_start(r)
+    found = r.peek_start_code()
+    planes = False
+    if found is not None and found[0] in PLANE_START_CODES:
+        r.pos = found[1]
+        planes = True
+    start = r.pos
+    is_intra, _, fps = read_temporal_header(r, 0, start)
+    if not is_intra:
+        raise r.error("a predicted frame before the first intra frame", start, frame=0)
+    fap_quant, _, coding_type = read_intra_fields(r)
+    return fps or DEFAULT_FPS, fap_quant, coding_type, planes
 
 
 def decode_plain(data: bytes, path: str | os.PathLike | None = None,
@@ -317,7 +328,7 @@ def is_plain(data: bytes) -> bool:
 def first_coding_type(data: bytes) -> int | None:
     """coding_type of a plain stream's first intra frame; None when it cannot be read."""
     try:
-        return PlainDecoder(data).first_header()[2]
+        return first_header(data)[2]
     except BitstreamError:
         return None
 
@@ -343,7 +354,7 @@ def _intra_period(data: bytes) -> int | None:
 
 def describe_plain(data: bytes, path: str | os.PathLike | None = None) -> StreamInfo:
     """The first intra frame's header of a plain stream: coding, frame rate, fap_quant."""
-    fps, fap_quant, coding_type, planes = PlainDecoder(data, path).first_header()
+    fps, fap_quant, coding_type, planes = first_header(data, path)
     coding = "dct" if coding_type == CODING_DCT else "arithmetic"
     period = _intra_period(bytes(data)) if planes and coding_type == CODING_PREDICTIVE else None
     return StreamInfo(coding, fps, fap_quant, period, planes)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from facecast.codec.fba import ranges
-from facecast.codec.fba.bits import BitReader, BitWriter, start_code_at
+from facecast.codec.fba.bits import BitReader, BitWriter
 from facecast.errors import FacecastError
 from facecast.mpeg4.faps import GROUP_BOUNDS, NUM_FAPS
 from facecast.mpeg4.visemes import BLEND_MAX
@@ -232,11 +232,14 @@ def frame_stream(frames: list[bytearray], plane_start_codes: bool) -> bytes:
     plane = [bool(plane_start_codes)] * len(frames)
     while True:
         data, starts = assemble(frames, plane)
-        bad = [k for k, p in enumerate(starts)
-               if not plane[k] and start_code_at(data, p) is not None]
-        if not bad:
+        r = BitReader(data)
+        for k, p in enumerate(starts):
+            r.pos = p
+            if not plane[k] and r.peek_start_code() is not None:
+                plane[k] = True  # a plane start code makes the frame start unambiguous
+                break
+        else:
             return data
-        plane[bad[0]] = True  # a plane start code makes the frame start unambiguous
 
 
 @dataclass(frozen=True)
