@@ -112,7 +112,7 @@ class PlainDecoder:
     def run(self) -> FapSequence:
         """The decoded sequence; BitstreamError (with ``partial``) on a damaged stream."""
         r = self.r
-        self.run_start()
+        check_object_start(r)
         errors: list[BitstreamError] = []
         while True:
             try:
@@ -242,10 +242,6 @@ class PlainDecoder:
             return
         read_range_tables(self.r, mask, self.bounds, index)
         self.plane = Context(fap_quant, mask, self.bounds)
-
-    def run_start(self) -> None:
-        """Check the object start code and stand after it."""
-        check_object_start(self.r)
 
 
 def check_object_start(r: BitReader) -> None:
