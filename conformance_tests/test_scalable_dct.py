@@ -12,14 +12,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conformance_tests.test_dct import read, sequences, xface
-from conformance_tests.test_scalable import _adapt, base_layer_only
+from conformance_tests.test_scalable import adapt_units, base_layer_only
 from facecast.codec.fba import BitstreamError, dct
 from facecast.codec.fba.scalable import (
-    _ENTRY,
-    _HEAD,
-    MAGIC,
     decode_scalable,
     encode_scalable,
+    layer_offset,
     scalable_layers,
 )
 from facecast.codec.gbsd import Unit
@@ -100,7 +98,7 @@ def test_dropping_loa_layers_decodes_to_the_reduced_animation(level) -> None:
         return tokens["L"] <= keep_level or tokens["R"] in (4, 7)
 
     layer_units = [u for u in units[1:] if u.label.endswith("Layer")]
-    adapted = _adapt(data, units, kept, {"n_layers": sum(kept(u) for u in layer_units)})
+    adapted = adapt_units(data, units, kept, {"n_layers": sum(kept(u) for u in layer_units)})
     got, full = decode_scalable(adapted), decode_scalable(data)
     assert np.array_equal(got.mask, full.mask & loa_mask(level))
     assert np.array_equal(np.where(got.mask, got.values, 0), np.where(got.mask, full.values, 0))
@@ -119,7 +117,7 @@ def test_dropping_the_temporal_layer_keeps_the_base_exactly() -> None:
 
 
 def _layer_table_offset(k: int) -> int:
-    return len(MAGIC) + _HEAD.size + _ENTRY.size * k
+    return layer_offset(k)
 
 
 def test_bad_codings_in_the_layer_table_are_refused() -> None:
