@@ -161,12 +161,12 @@ def test_overrides_are_checked(stream):
 
 
 def test_a_plain_stream_is_refused_with_advice():
-    from facecast.cli.encode import plain_gbsd_units
+    from facecast.codec.fba.plain import plain_units
 
     seq = _all_faps(40)
     data = encode_fba(seq, plane_start_codes=True)
     with pytest.raises(AdaptationError, match="--scalable"):
-        adapt(data, gbsd_bytes(plain_gbsd_units(data, 10)), _Ctx())
+        adapt(data, gbsd_bytes(plain_units(data, 10)), _Ctx())
 
 
 def test_a_gbsd_of_another_stream_is_refused(stream):

@@ -397,14 +397,14 @@ def test_identical_concurrent_requests_adapt_once(tmp_path, items, monkeypatch):
     root.mkdir()
     _write_item(root, items["all"])
     calls = []
-    real = server_mod._call_engine
+    real = server_mod.call_engine
 
     def slow(*args, **kw):
         calls.append(1)
         time.sleep(0.5)
         return real(*args, **kw)
 
-    monkeypatch.setattr(server_mod, "_call_engine", slow)
+    monkeypatch.setattr(server_mod, "call_engine", slow)
     with Running(server_mod.make_app(root)) as running:
         async def burst():
             timeout = aiohttp.ClientTimeout(total=HTTP_TIMEOUT)
@@ -601,13 +601,13 @@ def test_a_slow_adaptation_is_503_and_its_result_is_kept(tmp_path, items, monkey
     root = tmp_path / "root"
     root.mkdir()
     _write_item(root, items["talk"])
-    real = server_mod._call_engine
+    real = server_mod.call_engine
 
     def slow(*args, **kw):
         time.sleep(2.0)
         return real(*args, **kw)
 
-    monkeypatch.setattr(server_mod, "_call_engine", slow)
+    monkeypatch.setattr(server_mod, "call_engine", slow)
     with Running(server_mod.make_app(root, timeout=0.3)) as running:
         get(running, "/health")
         t0 = time.monotonic()
@@ -632,7 +632,7 @@ def test_an_unexpected_error_is_a_generic_500(tmp_path, items, monkeypatch, capl
     def broken(*args, **kw):
         raise RuntimeError("secret internals")
 
-    monkeypatch.setattr(server_mod, "_call_engine", broken)
+    monkeypatch.setattr(server_mod, "call_engine", broken)
     with Running(server_mod.make_app(root)) as running:
         reply = get(running, "/items/talk?context=pc")
     assert reply.status == 500

@@ -192,7 +192,9 @@ class _Files:
 
 
 @dataclass(frozen=True)
-class _Item:
+class Item:
+    """An item of the content root as read: its stream, gBSD and AQoS, and their signature."""
+
     name: str
     data: bytes
     gbsd: bytes
@@ -295,7 +297,7 @@ class _Gone(Exception):
     """An item file vanished or changed kind while it was being read."""
 
 
-def _load_item(root: ContentRoot, name: str, files: _Files) -> _Item:
+def _load_item(root: ContentRoot, name: str, files: _Files) -> Item:
     """Read an item and its AQoS (computed when none is shipped). Runs in a worker thread."""
     from facecast.adaptation.aqos import compute_aqos
     from facecast.adaptation.decision import aqos_from_xml
@@ -306,7 +308,7 @@ def _load_item(root: ContentRoot, name: str, files: _Files) -> _Item:
         aqos = aqos_from_xml(_read_regular(files.aqos, root.root), f"{name}.aqos.xml")
     else:
         aqos = compute_aqos(data, f"{name}.fba")
-    return _Item(name, data, gbsd, aqos, files.signature)
+    return Item(name, data, gbsd, aqos, files.signature)
 
 
 # ---------------------------------------------------------------------------- adaptation
@@ -317,8 +319,11 @@ class _Variant:
     decision: str  # compact JSON of Adaptation.summary()
 
 
-def _call_engine(item: _Item, context, ucd, loa, fps) -> engine.Adaptation:
-    """engine.adapt under ENGINE_LOCK (the one shared compiled stylesheet)."""
+def call_engine(item: Item, context, ucd, loa, fps) -> engine.Adaptation:
+    """Adapt an item with engine.adapt under ENGINE_LOCK (the one shared compiled stylesheet).
+
+    Every adaptation the server makes goes through this one call (the tests wrap it to count
+    and to slow adaptations)."""
     from facecast.adaptation import engine
 
     with ENGINE_LOCK:
@@ -346,9 +351,9 @@ def _context(source: str | bytes):
     return found
 
 
-def _adapt_item(item: _Item, source: str | bytes, ucd, loa, fps) -> _Variant:
+def _adapt_item(item: Item, source: str | bytes, ucd, loa, fps) -> _Variant:
     """Adapt an item to a context (worker thread)."""
-    out = _call_engine(item, _context(source), ucd, loa, fps)
+    out = call_engine(item, _context(source), ucd, loa, fps)
     decision = json.dumps(out.summary(), separators=(",", ":"))
     return _Variant(out.bitstream, out.gbsd, decision)
 
@@ -416,7 +421,7 @@ class _State:
         from facecast.adaptation.engine import default_ucd
 
         self.ucd = default_ucd()
-        self.items: OrderedDict[str, _Item] = OrderedDict()
+        self.items: OrderedDict[str, Item] = OrderedDict()
         self.item_loads: dict[tuple[str, Signature], asyncio.Future] = {}
         self.variants: OrderedDict[tuple, _Variant] = OrderedDict()
         self.in_flight: dict[tuple, asyncio.Future] = {}
@@ -446,7 +451,7 @@ class _State:
             raise _HTTPProblem(404, f"no item called {name[:64]!r}")
         return files
 
-    async def item(self, name: str) -> _Item:
+    async def item(self, name: str) -> Item:
         for _attempt in range(3):
             files = self.files(name)
             found = self.items.get(name)
@@ -476,7 +481,7 @@ class _State:
             self.items.popitem(last=False)
 
     # -- variants
-    async def variant(self, item: _Item, req: _Request) -> tuple[_Variant, bool]:
+    async def variant(self, item: Item, req: _Request) -> tuple[_Variant, bool]:
         key = (item.name, item.signature, req.context_key, req.loa_key, req.fps)
         found = self.variants.get(key)
         if found is not None:

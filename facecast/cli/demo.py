@@ -6,7 +6,6 @@ import argparse
 from pathlib import Path
 
 from facecast.cli.common import say
-from facecast.cli.encode import plain_gbsd_units
 from facecast.errors import FacecastError
 
 
@@ -20,6 +19,7 @@ def run(args: argparse.Namespace) -> int:
     from facecast.codec.face_xml import face_to_xml
     from facecast.codec.fap_text import format_fap
     from facecast.codec.fba.encoder import encode_fba
+    from facecast.codec.fba.plain import plain_units
     from facecast.codec.fba.scalable import encode_scalable
     from facecast.codec.gbsd import gbsd_bytes
     from facecast.fileio import write_bytes_atomic, write_text_atomic
@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     plain = encode_fba(anim, plane_start_codes=True)
     scalable, scalable_units = encode_scalable(anim,
                                                segment_frames=anim.n_frames + anim.n_frames % 2)
-    streams = [("demo", plain, plain_gbsd_units(plain, 25)),
+    streams = [("demo", plain, plain_units(plain, 25)),
                ("demo-scalable", scalable, scalable_units)]
     aqos = compute_aqos(scalable)
     scalable_gbsd = gbsd_bytes(scalable_units, bitstream_uri="demo-scalable.fba")

@@ -9,31 +9,11 @@ from facecast.cli.common import aqos_path_for, check_outputs, say
 from facecast.errors import FacecastError
 
 
-def plain_gbsd_units(data: bytes, frames_per_unit: int) -> list:
-    """gBSD units of a plain stream written with plane start codes: the object header, then
-    one unit per run of ``frames_per_unit`` frames, then the end code."""
-    from facecast.codec.gbsd import Unit
-
-    starts, at = [], data.find(b"\x00\x00\x01\xbb")
-    while at >= 0:
-        starts.append(at)
-        at = data.find(b"\x00\x00\x01\xbb", at + 4)
-    end = data.rfind(b"\x00\x00\x01\xb1")
-    end = end if end > 0 else len(data)
-    # A frame's start code is preceded by the previous frame's stuffing: units cut there.
-    units = [Unit(":FBA:ObjectStart", 0, starts[0] if starts else end, "header")]
-    for i in range(0, len(starts), frames_per_unit):
-        lo = starts[i]
-        hi = starts[i + frames_per_unit] if i + frames_per_unit < len(starts) else end
-        units.append(Unit(":FBA:Frames", lo, hi - lo, f"F{i}"))
-    units.append(Unit(":FBA:End", end, len(data) - end, "end"))
-    return units
-
-
 def run(args: argparse.Namespace) -> int:
     """Encode a .fap animation as a binary MPEG-4 FAP bitstream, with its gBSD."""
     from facecast.codec.fap_text import read_fap
     from facecast.codec.fba.encoder import encode_fba
+    from facecast.codec.fba.plain import plain_units
     from facecast.codec.fba.scalable import encode_scalable
     from facecast.codec.gbsd import gbsd_bytes
     from facecast.fileio import write_bytes_atomic
@@ -56,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         data = encode_fba(seq, fap_quant=args.quant, intra_period=args.intra,
                           plane_start_codes=bool(args.gbsd), coding=args.coding)
-        units = plain_gbsd_units(data, args.segment_frames) if args.gbsd else []
+        units = plain_units(data, args.segment_frames) if args.gbsd else []
     gbsd = gbsd_bytes(units, bitstream_uri=Path(args.output).name) if args.gbsd else None
     aqos = None
     if args.scalable and args.gbsd:

@@ -56,22 +56,23 @@ def describe_fap(path: Path) -> list[str]:
 
 def describe_fba_file(path: Path) -> list[str]:
     """What an .fba bitstream holds: coding, rate, frames, size, bitrate, FAPs, layers."""
-    from facecast.codec.fba import read_fba
-    from facecast.codec.fba.decoder import stream_coding
-    from facecast.codec.fba.scalable import MAGIC, scalable_layers
+    from facecast.codec.fba import decode_fba, describe_fba
+    from facecast.errors import BitstreamError
 
-    seq = read_fba(path)
-    size = path.stat().st_size
-    with path.open("rb") as handle:
-        head = handle.read(4096)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise BitstreamError(f"cannot read: {exc.strerror or exc}", path) from None
+    seq = decode_fba(data, path)  # frames and FAPs need the payload; the rest is the header's
+    info = describe_fba(data, path)
+    size = len(data)
     coding = {"arithmetic": "predictive (arithmetic)", "scalable": "predictive (arithmetic)",
-              "dct": "DCT (facecast's DCT profile)"}[stream_coding(path.read_bytes(), path)]
-    if head.startswith(MAGIC):
-        layers = scalable_layers(head)
-        if any(lay.coding for lay in layers):
+              "dct": "DCT (facecast's DCT profile)"}[info.coding]
+    if info.coding == "scalable":
+        if any(lay.coding for lay in info.layers):
             coding = "DCT (facecast's DCT profile) in the low-level layers, FAP 1/2 predictive"
-        layout = (f"{len(layers)} (scalable layout: "
-                  + " ".join(lay.marker.replace(" ", "/") for lay in layers) + ")")
+        layout = (f"{len(info.layers)} (scalable layout: "
+                  + " ".join(lay.marker.replace(" ", "/") for lay in info.layers) + ")")
     else:
         layout = "1 (plain layout)"
     duration = seq.duration

@@ -108,8 +108,6 @@ class FapSequence:
         self.fps, self.name, self.version = float(fps), _clean_name(name), str(version)
         return self
 
-    _adopt = from_checked_arrays  # until the FBA decoder is moved over
-
     # ------------------------------------------------------------------ basics
     @classmethod
     def zeros(cls, frames: int, fps: float = 25.0, name: str = "facecast",

@@ -84,7 +84,7 @@ class _Frames:
 
     def sequence(self, fps: float, name: str) -> FapSequence:
         n = self.n
-        return FapSequence._adopt(
+        return FapSequence.from_checked_arrays(
             self.values[:n].astype(np.float64), self.mask[:n].copy(), fps, name,
             visemes=self.visemes[:n].copy(), expressions=self.expressions[:n].copy(),
             frame_numbers=self.numbers[:n].copy(), version="2.1")
