@@ -1,6 +1,8 @@
 """Writes facecast's own small reference streams into conformance_tests/vectors/.
 
-Each NAME.fba comes with NAME.expected.fap, the values a conforming decoder must read from it.
+Each NAME.fba comes with NAME.expected.fap, what facecast's own decoder reads from it: a
+snapshot that catches changes in our decoder, not an independent reference (the independent
+vectors are in ../shared/data/fba/).
 Run only when the encoder changes on purpose: python tools/make_vectors.py
 (``--out DIR`` writes them elsewhere, for tools/check_outputs.py).
 """
