@@ -27,13 +27,14 @@ from timing import best_of
 from facecast.animation.fat import build_fat
 from facecast.model.default_face import default_face
 from facecast.model.demo_animation import demo_animation
+from facecast.player.size import parse_size
 from facecast.player.svg import (
     animated_from_extraction,
     gouraud_from_extraction,
     optimised_svg,
     raw_svg,
 )
-from facecast.player.svg_extract import extract, parse_size
+from facecast.player.svg_extract import extract
 
 TARGET = 0.25
 CHAPTER = {"raw_kb": 5684, "optimised_kb": 4798, "seconds": 8.28, "polygons": 484,

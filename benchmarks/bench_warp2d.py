@@ -26,7 +26,8 @@ from facecast.animation.fat import build_fat
 from facecast.model.default_face import default_face
 from facecast.model.demo_animation import demo_animation
 from facecast.model.fap_sequence import FapSequence
-from facecast.player.face2d import build_face2d, parse_size
+from facecast.player.face2d_build import build_face2d
+from facecast.player.size import parse_size
 from facecast.player.warp2d import Warp2DPlayer
 
 TARGET_FPS = {(320, 240): 100.0}

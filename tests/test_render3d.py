@@ -11,18 +11,14 @@ import pytest
 
 from facecast.animation.engine import Deformer
 from facecast.animation.fat import build_fat
+from facecast.cli.render import register as add_render_parser
 from facecast.errors import FacecastError
 from facecast.model.default_face import default_face
 from facecast.player import raster
 from facecast.player.camera import Camera, frontal, three_quarter
 from facecast.player.raster import rasterize, shade, vertex_normals
 from facecast.player.render3d import Renderer, mesh_is_closed_outward, render_animation
-from facecast.player.video import (
-    add_render_parser,
-    frame_name,
-    write_png_frames,
-    write_video,
-)
+from facecast.player.video import frame_name, write_png_frames, write_video
 
 GREEN = (0, 255, 0)  # a background no face colour takes
 INNER_LIP = ("2.5", "2.7", "2.2", "2.6", "2.4", "2.8", "2.3", "2.9")  # around the contour

@@ -23,6 +23,8 @@ from lxml import etree
 
 from facecast.animation.engine import Deformer
 from facecast.animation.fat import build_fat
+from facecast.cli.svg import register as add_svg_parser
+from facecast.cli.svg import run as cmd_svg
 from facecast.codec.face_xml import write_face
 from facecast.codec.fap_text import write_fap
 from facecast.errors import FacecastError, OutputError
@@ -30,18 +32,18 @@ from facecast.model.default_face import default_face
 from facecast.model.demo_animation import demo_animation
 from facecast.player import raster
 from facecast.player.camera import Camera
+from facecast.player.painter import overlap_edges
 from facecast.player.render3d import Renderer
+from facecast.player.size import parse_size
 from facecast.player.svg import (
-    add_svg_parser,
     animated_svg,
-    cmd_svg,
     gouraud_from_extraction,
     gouraud_svg,
     linear_keys,
     optimised_svg,
     raw_svg,
 )
-from facecast.player.svg_extract import SOCKETS, extract, overlap_edges, parse_size
+from facecast.player.svg_extract import SOCKETS, extract
 
 SVG = "{http://www.w3.org/2000/svg}"
 SIZE = (320, 400)

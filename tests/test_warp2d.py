@@ -22,6 +22,8 @@ from lxml import etree
 
 from facecast.animation.engine import Deformer
 from facecast.animation.fat import build_fat
+from facecast.cli.face2d import register as add_face2d_parser
+from facecast.cli.render import run as cmd_render_2d
 from facecast.errors import FacecastError, FaceDefinitionError
 from facecast.model.default_face import default_face
 from facecast.model.fap_sequence import FapSequence
@@ -30,7 +32,6 @@ from facecast.player.face2d import (
     DRAW_ORDER,
     FACE2D_NAMESPACE,
     Face2D,
-    add_face2d_parser,
     build_face2d,
     face2d_from_xml,
     face2d_to_xml,
@@ -39,7 +40,7 @@ from facecast.player.face2d import (
     write_face2d,
 )
 from facecast.player.render3d import Renderer
-from facecast.player.warp2d import Warp2DPlayer, cmd_render_2d, render_animation
+from facecast.player.warp2d import Warp2DPlayer, render_animation
 
 W, H = 320, 240
 #: The feature points of the mouth and eyelid FAPs compared between 2D and 3D.
@@ -540,8 +541,8 @@ def test_write_face2d_is_all_or_nothing(face2d, tmp_path):
 
 
 def test_absurd_frame_rates_are_clear_errors(face3d):
+    from facecast.cli.common import resampled
     from facecast.errors import FacecastError
-    from facecast.player.video import resampled
     from facecast.player.window import WindowPlayer
 
     seq = FapSequence.zeros(125, fps=25, active=(3,))

@@ -1,12 +1,78 @@
-"""The ``facecast svg`` command (its parser and work still live in facecast.player.svg)."""
+"""``facecast svg``: an animation on a face as an animated SVG, or a Gouraud-shaded still of
+one frame."""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+
+from facecast.cli.common import face_with_tables, say
+from facecast.errors import FacecastError
+from facecast.player.camera import VIEWS
+from facecast.player.size import DEFAULT_SIZE, parse_size
+
+__all__ = ["register", "run"]
+
+
+def _read_anim(path: Path):
+    """The animation: an FBA bitstream by its suffix or start code, else an ASCII .fap file."""
+    from facecast.codec.fap_text import read_fap
+    from facecast.codec.fba import read_fba
+
+    if not path.is_file():
+        raise FacecastError(f"{path}: no such file")
+    with path.open("rb") as handle:
+        head = handle.read(4)
+    if path.suffix.lower() == ".fba" or head.startswith(b"\x00\x00\x01"):
+        return read_fba(path)
+    return read_fap(path)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Write an animation on a face as an animated SVG (or, with --gouraud-frame, a
+    Gouraud-shaded still of one frame)."""
+    from facecast.fileio import write_text_atomic
+    from facecast.player.svg import animated_svg, gouraud_svg
+
+    size = parse_size(args.size, "--size")
+    seq = _read_anim(Path(args.animation))
+    if seq.n_frames == 0:
+        raise FacecastError(f"{args.animation}: the animation has no frame")
+    frame = args.gouraud_frame
+    if frame is not None and not -seq.n_frames <= frame < seq.n_frames:
+        raise FacecastError(f"--gouraud-frame {frame}: {args.animation} has frames "
+                            f"0..{seq.n_frames - 1}")
+    face = face_with_tables(args.face)
+    if frame is not None:
+        text = gouraud_svg(face, seq, frame, size, view=args.view)
+        write_text_atomic(args.output, text)
+        say(f"wrote {args.output}  (Gouraud still of frame {frame % seq.n_frames}, "
+            f"{size[0]}x{size[1]}, {len(text.encode()) / 1000:,.1f} KB)")
+        return 0
+    result = animated_svg(face, seq, size, view=args.view, raw=True)
+    write_text_atomic(args.output, result.text)
+    if args.raw:
+        write_text_atomic(args.raw, result.raw_text)
+    say(f"wrote {args.output}  ({size[0]}x{size[1]}, optimised)")
+    if args.raw:
+        say(f"wrote {args.raw}  (raw)")
+    say(result.summary())
+    return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add the ``svg`` subcommand (it sets its own ``func``)."""
-    from facecast.player.svg import add_svg_parser
-
-    add_svg_parser(sub)
+    """Add the ``svg`` subcommand."""
+    p = sub.add_parser("svg", help="write an animation on a face as an animated SVG",
+                       description="Write a .fap or .fba animation on a face as an animated, "
+                       "flat-shaded SVG (SMIL), printing its raw and optimised sizes; or, "
+                       "with --gouraud-frame, a Gouraud-shaded SVG still of one frame.")
+    p.add_argument("animation", metavar="ANIM", help="the animation (.fap or .fba)")
+    p.add_argument("--face", required=True, metavar="FACE.xml", help="the face definition")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.svg")
+    p.add_argument("--size", default=f"{DEFAULT_SIZE[0]}x{DEFAULT_SIZE[1]}", metavar="WxH",
+                   help="picture size in pixels (default %(default)s)")
+    p.add_argument("--view", default="frontal", choices=VIEWS, help="camera (default frontal)")
+    p.add_argument("--gouraud-frame", type=int, metavar="N",
+                   help="write a Gouraud-shaded still of frame N instead of the animation")
+    p.add_argument("--raw", metavar="RAW.svg", help="also write the unoptimised SVG")
+    p.set_defaults(func=run)

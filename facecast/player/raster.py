@@ -411,7 +411,8 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray,
     return vertex_normals_kernel(v, f, out)
 
 
-def _unit3(v, what: str) -> np.ndarray:
+def unit_vector(v: np.ndarray, what: str) -> np.ndarray:
+    """v (3,) scaled to length 1; refused when it is not finite or is zero."""
     v = np.asarray(v, dtype=np.float64).reshape(3)
     n = float(np.linalg.norm(v))
     if not np.isfinite(n) or n < 1e-12:
@@ -444,13 +445,13 @@ def shade(vertices: np.ndarray, faces: np.ndarray, colours: np.ndarray | None,
     colours = np.ascontiguousarray(colours, dtype=np.float64)
     if colours.shape != (n, 3):
         raise FacecastError(f"shade: colours must be ({n}, 3), not {colours.shape}")
-    light = _unit3(light_dir, "light_dir")
+    light = unit_vector(light_dir, "light_dir")
     ambient = float(ambient)
     diffuse = 1.0 - ambient if diffuse is None else float(diffuse)
     if view_dir is None or specular <= 0:
         half, specular = np.zeros(3), 0.0
     else:
-        half = _unit3(light + _unit3(view_dir, "view_dir"), "light_dir + view_dir")
+        half = unit_vector(light + unit_vector(view_dir, "view_dir"), "light_dir + view_dir")
     sided = np.broadcast_to(np.asarray(two_sided, dtype=np.uint8), (n,))
     out = np.empty((n, 3))
     return shade_kernel(colours, normals, light, ambient, diffuse, float(specular),
@@ -477,7 +478,7 @@ def rasterize(camera, vertices: np.ndarray, faces: np.ndarray, colours: np.ndarr
     if image is None or depth is None:
         image = np.empty((h, w, 3), np.uint8)
         depth = np.empty((h, w), np.float32)
-        clear(image.reshape(-1), depth.reshape(-1), _background(background),
+        clear(image.reshape(-1), depth.reshape(-1), background_rgb(background),
               np.float32(1.0 / camera.far))
     elif (image.shape != (h, w, 3) or image.dtype != np.uint8 or depth.shape != (h, w)
           or depth.dtype != np.float32 or not image.flags.c_contiguous
@@ -496,7 +497,7 @@ def rasterize(camera, vertices: np.ndarray, faces: np.ndarray, colours: np.ndarr
     return image, depth
 
 
-def _background(background) -> np.ndarray:
+def background_rgb(background: tuple[int, int, int] | np.ndarray) -> np.ndarray:
     """An RGB background as (3,) uint8 from 0..255 integers."""
     b = np.asarray(background)
     if b.shape != (3,) or not np.all(np.isfinite(b)) or b.min() < 0 or b.max() > 255:

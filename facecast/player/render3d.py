@@ -17,18 +17,18 @@ from collections.abc import Iterator, Mapping
 
 import numpy as np
 
+from facecast.animation.engine import Deformer
 from facecast.errors import FacecastError
 from facecast.model.face_model import FaceModel, Mesh
 from facecast.player import raster
 from facecast.player.camera import Camera, view_camera
+from facecast.player.size import MAX_SIDE
 
 #: RGB background of the renderer (a dark slate, far from every skin tone).
 DEFAULT_BACKGROUND = (38, 42, 50)
 #: Key light direction in camera coordinates (image right, image up, forward): from above
 #: left of the camera, toward the scene.
 KEY_LIGHT_CAMERA = (-0.35, 0.45, -1.0)
-#: Largest image side accepted.
-MAX_SIDE = 16384
 _GREY = 0.8
 
 
@@ -163,7 +163,7 @@ class Renderer:
             self.camera = view_camera(face, view, self.width, self.height)
         else:
             raise FacecastError(f"Renderer: view must be a view name or a Camera, not {view!r}")
-        self.background = raster._background(background)
+        self.background = raster.background_rgb(background)
         names = list(face.meshes)
         if not names:
             raise FacecastError("Renderer: the face has no mesh")
@@ -200,11 +200,11 @@ class Renderer:
         key = np.asarray(KEY_LIGHT_CAMERA if light_dir is None else light_dir, np.float64)
         if light_dir is None:
             key = rot.T @ key
-        self.light_dir = raster._unit3(key, "light_dir")
+        self.light_dir = raster.unit_vector(key, "light_dir")
         self.view_dir = -rot[2]
         self.ambient, self.diffuse = float(ambient), float(diffuse)
         self.specular, self.shininess = float(specular), float(shininess)
-        self.half = (raster._unit3(self.light_dir + self.view_dir, "light + view")
+        self.half = (raster.unit_vector(self.light_dir + self.view_dir, "light + view")
                      if self.specular > 0 else np.zeros(3))
         # buffers
         n = self.n_vertices
@@ -313,8 +313,6 @@ def render_animation(face: FaceModel, seq, width: int = 640, height: int = 480,
                      **options) -> Iterator[np.ndarray]:
     """Pictures (h, w, 3) uint8 RGB of every frame of a FapSequence on the face, deformed by
     its animation tables (Deformer.frames). Options go to Renderer."""
-    from facecast.animation.engine import Deformer
-
     deformer = Deformer(face)
     renderer = Renderer(face, width, height, view, background, **options)
     for positions in deformer.frames(seq):

@@ -8,7 +8,7 @@ projected vertices, lit colours, visibility bits and painter's order is svg_extr
 
 **Animated SVG.** Each triangle is one ``<path>``, z-sorted once: drawn in the painter's
 order of svg_extract (plus a copy of the few triangles whose depth order reverses during the
-animation, drawn by the copy in the frames that need it; see svg_extract.frame_layers). Its
+animation, drawn by the copy in the frames that need it; see painter.frame_layers). Its
 points are animated with ``<animate attributeName="d">`` (linear, one value per frame), its
 flat colour (the mean of its three lit vertex colours, the 3D renderer's lighting) with an
 ``<animate>`` of its paint (``color``, see seams below, or ``fill``), and the per-frame
@@ -61,25 +61,20 @@ referenced layer at its own coordinates in Chromium and per the specification al
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
-from typing import TYPE_CHECKING
 from xml.sax.saxutils import escape
 
 import numpy as np
+from numba import njit
 
 from facecast.errors import FacecastError
+from facecast.model.face_model import FaceModel
+from facecast.player.camera import Camera
+from facecast.player.size import DEFAULT_SIZE
+from facecast.player.svg_extract import SOCKETS, Extraction, as_sequence, extract
 
-if TYPE_CHECKING:
-    from facecast.model.face_model import FaceModel
-    from facecast.player.camera import Camera
-    from facecast.player.svg_extract import Extraction
-
-DEFAULT_SIZE = (640, 480)
 #: Decimals of the optimised coordinates, and of the raw ones.
 PRECISION = 1
 RAW_PRECISION = 2
@@ -213,7 +208,8 @@ def _background(background, ext: Extraction | None = None) -> str | None:
 
 # ---------------------------------------------------------------------------------------------
 # key frames
-def _linear_keys_py(q, care, tol, out):  # pragma: no cover - compiled
+@njit(cache=True, nogil=True)
+def _linear_keys(q, care, tol, out):  # pragma: no cover - compiled
     """Greedy key frames of a piecewise-linear track: q (frames, channels) quantised values,
     care (frames,) the frames that must be reproduced, tol (channels,) the largest error.
     Writes the key frame indices (all care frames) to out and returns their number: from each
@@ -269,22 +265,8 @@ def _linear_keys_py(q, care, tol, out):  # pragma: no cover - compiled
     return nk
 
 
-_KERNELS: dict[str, object] = {}
-
-
-def _linear_keys(*args):
-    """_linear_keys_py compiled by numba on first use (importing this module stays cheap, for
-    add_svg_parser)."""
-    kernel = _KERNELS.get("keys")
-    if kernel is None:
-        from numba import njit
-
-        kernel = _KERNELS["keys"] = njit(cache=True, nogil=True)(_linear_keys_py)
-    return kernel(*args)
-
-
 def linear_keys(values: np.ndarray, care: np.ndarray, tol) -> np.ndarray:
-    """Key frame indices of a track (see _linear_keys_py); values (frames, channels)."""
+    """Key frame indices of a track (see _linear_keys); values (frames, channels)."""
     q = np.ascontiguousarray(values, dtype=np.float64)
     if q.ndim == 1:
         q = q[:, None]
@@ -338,8 +320,6 @@ class SvgResult:
 
         def kb(n: int) -> str:
             return f"{n / 1000:,.1f} KB ({n / 1000 / d:,.1f} KB/s)"
-
-        from facecast.player.svg_extract import SOCKETS
 
         what = (" (with the renderer's eye sockets)" if SOCKETS in self.extraction.mesh_names
                 else "")
@@ -557,8 +537,6 @@ def animated_svg(face: FaceModel, seq, size=DEFAULT_SIZE, *, view: str | Camera 
     occlusion: hide the triangles the z-buffer shows nothing of (see svg_extract.extract).
     lighting options go to the Renderer (ambient, diffuse, specular, shininess, light_dir).
     """
-    from facecast.player.svg_extract import as_sequence, extract
-
     _check_options(precision, tolerance, colour_tolerance)
     _background(background)  # checked before the work
     t0 = time.perf_counter()
@@ -679,8 +657,6 @@ def gouraud_svg(face: FaceModel, seq_or_values, frame: int = 0, size=DEFAULT_SIZ
                 precision: int = PRECISION, occlusion: bool = True, **lighting) -> str:
     """A Gouraud-shaded SVG still of one frame of an animation (a FapSequence, or FAP values:
     68 numbers or (frames, 68)) on a face, drawn as the 3D renderer lights it."""
-    from facecast.player.svg_extract import as_sequence, extract
-
     _check_options(precision, 0.0, 0.0)
     _background(background)
     seq = as_sequence(seq_or_values)
@@ -692,77 +668,3 @@ def gouraud_svg(face: FaceModel, seq_or_values, frame: int = 0, size=DEFAULT_SIZ
     ext = extract(face, one, size, view=view, occlusion=occlusion, **lighting)
     return gouraud_from_extraction(ext, 0, name=face.name, background=background,
                                    precision=precision)
-
-
-# ---------------------------------------------------------------------------------------------
-# command line
-def _read_anim(path: Path):
-    from facecast.codec.fap_text import read_fap
-    from facecast.codec.fba import read_fba
-
-    if not path.is_file():
-        raise FacecastError(f"{path}: no such file")
-    with path.open("rb") as handle:
-        head = handle.read(4)
-    if path.suffix.lower() == ".fba" or head.startswith(b"\x00\x00\x01"):
-        return read_fba(path)
-    return read_fap(path)
-
-
-def cmd_svg(args: argparse.Namespace) -> int:
-    """Write an animation on a face as an animated SVG (or, with --gouraud-frame, a
-    Gouraud-shaded still of one frame)."""
-    from facecast.animation.fat import build_fat
-    from facecast.codec.face_xml import read_face
-    from facecast.fileio import write_text_atomic
-    from facecast.player.svg_extract import parse_size
-
-    size = parse_size(args.size, "--size")
-    seq = _read_anim(Path(args.animation))
-    if seq.n_frames == 0:
-        raise FacecastError(f"{args.animation}: the animation has no frame")
-    frame = args.gouraud_frame
-    if frame is not None and not -seq.n_frames <= frame < seq.n_frames:
-        raise FacecastError(f"--gouraud-frame {frame}: {args.animation} has frames "
-                            f"0..{seq.n_frames - 1}")
-    face = read_face(args.face)
-    if not face.tables:
-        face, _ = build_fat(face)
-        print(f"note: {args.face} has no animation tables; built them automatically",
-              file=sys.stderr)
-    if frame is not None:
-        text = gouraud_svg(face, seq, frame, size, view=args.view)
-        write_text_atomic(args.output, text)
-        print(f"wrote {args.output}  (Gouraud still of frame {frame % seq.n_frames}, "
-              f"{size[0]}x{size[1]}, {len(text.encode()) / 1000:,.1f} KB)")
-        return 0
-    result = animated_svg(face, seq, size, view=args.view, raw=True)
-    write_text_atomic(args.output, result.text)
-    if args.raw:
-        write_text_atomic(args.raw, result.raw_text)
-    print(f"wrote {args.output}  ({size[0]}x{size[1]}, optimised)")
-    if args.raw:
-        print(f"wrote {args.raw}  (raw)")
-    print(result.summary())
-    return 0
-
-
-def add_svg_parser(sub) -> argparse.ArgumentParser:
-    """Register the ``svg`` subcommand on the subparsers of the facecast command."""
-    from facecast.player.camera import VIEWS
-
-    p = sub.add_parser("svg", help="write an animation on a face as an animated SVG",
-                       description="Write a .fap or .fba animation on a face as an animated, "
-                       "flat-shaded SVG (SMIL), printing its raw and optimised sizes; or, "
-                       "with --gouraud-frame, a Gouraud-shaded SVG still of one frame.")
-    p.add_argument("animation", metavar="ANIM", help="the animation (.fap or .fba)")
-    p.add_argument("--face", required=True, metavar="FACE.xml", help="the face definition")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.svg")
-    p.add_argument("--size", default=f"{DEFAULT_SIZE[0]}x{DEFAULT_SIZE[1]}", metavar="WxH",
-                   help="picture size in pixels (default %(default)s)")
-    p.add_argument("--view", default="frontal", choices=VIEWS, help="camera (default frontal)")
-    p.add_argument("--gouraud-frame", type=int, metavar="N",
-                   help="write a Gouraud-shaded still of frame N instead of the animation")
-    p.add_argument("--raw", metavar="RAW.svg", help="also write the unoptimised SVG")
-    p.set_defaults(func=cmd_svg)
-    return p

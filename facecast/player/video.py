@@ -1,19 +1,16 @@
-"""Rendered frames to files: an MP4 video (OpenCV's VideoWriter) or a folder of PNG frames,
-both written atomically; and the ``facecast render`` command.
+"""Rendered frames to files: an MP4 (or WebM) video (OpenCV's VideoWriter) or a folder of PNG
+frames, both written atomically.
 
 Frames are (h, w, 3) uint8 RGB arrays, all of one size, as Renderer.render returns them.
-OpenCV and the renderer are imported on first use, so importing this module (for
-add_render_parser) is cheap.
+OpenCV is imported on first use, so importing this module is cheap.
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import os
 import re
 import shutil
-import sys
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -21,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from facecast.errors import FacecastError, OutputError
+from facecast.fileio import write_bytes_atomic
 
 #: Codecs tried in turn for an .mp4 file; the first whose output reads back is used.
 FOURCCS = ("mp4v", "avc1")
@@ -204,8 +202,6 @@ def write_png_frames(frames: Iterable[np.ndarray], directory: str | os.PathLike)
         raise OutputError(f"cannot read the folder: {exc.strerror or exc}", target) from None
     if fresh:
         return _png_into_new_folder(frames, target)
-    from facecast.fileio import write_bytes_atomic
-
     count = 0
     for k, frame in enumerate(_frames(frames)):
         write_bytes_atomic(target / frame_name(k), _png_bytes(frame, k))
@@ -244,130 +240,6 @@ def _png_into_new_folder(frames: Iterable[np.ndarray], target: Path) -> int:
             shutil.rmtree(tmp, ignore_errors=True)
 
 
-# ---------------------------------------------------------------------------------------------
-# the facecast render command
-def parse_size(text: str) -> tuple[int, int]:
-    """WIDTHxHEIGHT, such as 640x480, as (width, height)."""
-    from facecast.player.render3d import MAX_SIDE
-
-    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text or "")
-    if not m:
-        raise FacecastError(f"--size {text!r}: expected WIDTHxHEIGHT, such as 640x480")
-    width, height = int(m.group(1)), int(m.group(2))
-    if not (1 <= width <= MAX_SIDE and 1 <= height <= MAX_SIDE):
-        raise FacecastError(f"--size {text!r}: width and height must be 1..{MAX_SIDE}")
-    return width, height
-
-
-def read_animation(path: str | os.PathLike):
-    """A FapSequence from an ASCII .fap file or a binary .fba bitstream (by extension)."""
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".fap", ".fba"):
-        raise FacecastError(f"{path}: the animation must be a .fap or .fba file")
-    if not path.exists():
-        raise FacecastError(f"{path}: no such file")
-    if suffix == ".fap":
-        from facecast.codec.fap_text import read_fap
-
-        return read_fap(path)
-    from facecast.codec.fba import read_fba
-
-    return read_fba(path)
-
-
 #: The highest output frame rate, and the most frames an animation is resampled to.
 MAX_FPS = 1000.0
 MAX_FRAMES = 1_000_000
-
-
-def resampled(seq, fps: float | None):
-    """The animation at ``fps`` (--fps), refusing rates and lengths no picture stream needs."""
-    if fps is None:
-        return seq
-    fps = float(fps)
-    if not (np.isfinite(fps) and 0 < fps <= MAX_FPS):
-        raise FacecastError(f"--fps {fps:g}: must be a frame rate above 0 and at most "
-                            f"{MAX_FPS:g}")
-    if abs(fps - seq.fps) <= 1e-9:
-        return seq
-    frames = round(seq.n_frames * fps / seq.fps)
-    if frames > MAX_FRAMES:
-        raise FacecastError(f"--fps {fps:g}: the animation would become {frames:,} frames "
-                            f"(at most {MAX_FRAMES:,})")
-    return seq.resample(fps)
-
-
-def output_kind(path: str | os.PathLike) -> str:
-    """'video' for an .mp4 (.m4v, .mov) path, 'png' for a folder (an existing one, or a
-    name without a suffix)."""
-    path = Path(path)
-    if path.suffix.lower() in VIDEO_SUFFIXES and not path.is_dir():
-        return "video"
-    if path.is_dir() or not path.suffix:
-        if path.exists() and not path.is_dir():
-            raise FacecastError(f"{path}: -o must be a video file ({', '.join(VIDEO_SUFFIXES)}) "
-                            "or a folder for PNG frames")
-        return "png"
-    raise FacecastError(f"{path}: -o must be a video file ({', '.join(VIDEO_SUFFIXES)}) or a "
-                        f"folder for PNG frames (not {path.suffix})")
-
-
-def cmd_render(args: argparse.Namespace) -> int:
-    """Render an animation (.fap or .fba) on a face definition to an MP4 video or PNG frames.
-
-    args: animation, face, output, size ('640x480'), fps (None: the animation's), view.
-    """
-    from facecast.animation.fat import build_fat
-    from facecast.codec.face_xml import read_face
-    from facecast.player.render3d import render_animation
-
-    if getattr(args, "mode", "3d") == "2d":
-        from facecast.player.warp2d import cmd_render_2d
-
-        return cmd_render_2d(args)
-    width, height = parse_size(getattr(args, "size", None) or "640x480")
-    view = getattr(args, "view", None) or "frontal"
-    kind = output_kind(args.output)
-    seq = read_animation(args.animation)
-    if seq.n_frames == 0:
-        raise FacecastError(f"{args.animation}: the animation has no frame")
-    seq = resampled(seq, getattr(args, "fps", None))
-    face = read_face(args.face)
-    if not face.tables:
-        face, _ = build_fat(face)
-        print(f"note: {args.face} has no animation tables; built them automatically",
-              file=sys.stderr)
-    frames = render_animation(face, seq, width, height, view)
-    if kind == "video":
-        count = write_video(frames, args.output, seq.fps)
-    else:
-        count = write_png_frames(frames, args.output)
-    what = "video" if kind == "video" else "PNG frames"
-    print(f"wrote {args.output}  ({what}: {count} frames, {width}x{height}, {seq.fps:g} fps, "
-          f"{view} view)")
-    return 0
-
-
-def add_render_parser(sub) -> argparse.ArgumentParser:
-    """The ``render`` subcommand on an argparse subparsers object."""
-    p = sub.add_parser("render", help="render an animation on a face to MP4 or PNG frames",
-                       description="Render a .fap or .fba animation on a face definition "
-                       "offscreen (software renderer, no GPU) to an MP4 video or a folder "
-                       "of PNG frames.")
-    p.add_argument("animation", metavar="ANIM", help="a .fap or .fba animation")
-    p.add_argument("--face", required=True, metavar="FACE.xml", help="face definition")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.mp4|DIR",
-                   help="an .mp4 file, or a folder for frame_00000.png ...")
-    p.add_argument("--size", default="640x480", metavar="WxH",
-                   help="picture size (default 640x480)")
-    p.add_argument("--fps", type=float, metavar="N",
-                   help="frame rate of the output; the animation is resampled to it "
-                   "(default: the animation's own)")
-    p.add_argument("--view", choices=("frontal", "three-quarter", "three-quarter-right"),
-                   default="frontal", help="camera (default frontal; 3d mode only)")
-    p.add_argument("--mode", choices=("3d", "2d"), default="3d",
-                   help="3d: the software renderer; 2d: the warped portrait for weak devices "
-                   "(FACE may also be a 2D face file from facecast face2d)")
-    p.set_defaults(func=cmd_render)
-    return p

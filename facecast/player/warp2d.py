@@ -1,4 +1,4 @@
-"""The warped 2D player: a 2D face (facecast.player.face2d) animated by FAP values.
+"""The warped 2D player: a 2D face (facecast.player.face2d_model) animated by FAP values.
 
     player = Warp2DPlayer(read_face2d("face2d.xml"))
     image = player.render(values)          # (h, w, 3) uint8 RGB; values: 68 FAPs in FAPU
@@ -30,7 +30,6 @@ on top; where the mouth opens the skin has no triangle, so the layer below shows
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Iterator, Mapping
 
 import cv2
@@ -38,11 +37,14 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit
 
+from facecast.animation.engine import N_COLUMNS, Deformer, selected_tables, table_column
 from facecast.errors import FacecastError
-from facecast.player.face2d import Face2D
+from facecast.model.fap_sequence import FapSequence
+from facecast.mpeg4.faps import FAPS, NUM_FAPS, fap
+from facecast.player.face2d_model import Face2D
+from facecast.player.size import MAX_SIDE
 
-__all__ = ["Warp2DPlayer", "cmd_render_2d", "coverage", "load_face2d_for", "render_2d",
-           "render_animation"]
+__all__ = ["Warp2DPlayer", "coverage", "render_animation"]
 
 #: Barycentric slack that closes cracks between neighbouring triangles.
 _EPS = 1e-9
@@ -294,15 +296,12 @@ class Warp2DPlayer:
 
     def __init__(self, face2d: Face2D, width: int | None = None,
                  height: int | None = None) -> None:
-        from facecast.animation.engine import N_COLUMNS, selected_tables, table_column
-        from facecast.mpeg4.faps import FAPS
-
         self.face2d = face2d
         W, H = face2d.width, face2d.height
         self.width = int(width) if width else W
         self.height = int(height) if height else H
-        if not (1 <= self.width <= 16384 and 1 <= self.height <= 16384):
-            raise FacecastError(f"Warp2DPlayer: the output size must be 1..16384, not "
+        if not (1 <= self.width <= MAX_SIDE and 1 <= self.height <= MAX_SIDE):
+            raise FacecastError(f"Warp2DPlayer: the output size must be 1..{MAX_SIDE}, not "
                                 f"{self.width}x{self.height}")
         self._sx, self._sy = self.width / W, self.height / H
         model = face2d.face
@@ -415,13 +414,8 @@ class Warp2DPlayer:
     def values(self, values_or_frame) -> np.ndarray:
         """Engine columns (frames, 90) from 68 or 90 values, (frames, 68|90) values, a
         {FAP: value} mapping or a FapSequence."""
-        from facecast.model.fap_sequence import FapSequence
-        from facecast.mpeg4.faps import NUM_FAPS, fap
-
         if isinstance(values_or_frame, FapSequence):
             if self._deformer is None:
-                from facecast.animation.engine import Deformer
-
                 self._deformer = Deformer(self.face2d.face)
             values = self._deformer.effective_values(values_or_frame)
         elif isinstance(values_or_frame, Mapping):
@@ -554,78 +548,3 @@ def render_animation(face2d: Face2D, seq, width: int | None = None,
                      height: int | None = None) -> Iterator[np.ndarray]:
     """Pictures (h, w, 3) uint8 RGB of every frame of a FapSequence on a 2D face."""
     yield from Warp2DPlayer(face2d, width, height).frames(seq)
-
-
-# ---------------------------------------------------------------------------------------------
-# facecast render ANIM --face FACE.xml --mode 2d -o out.mp4|DIR
-
-
-def load_face2d_for(path: str | os.PathLike, width: int | None = None,
-                    height: int | None = None) -> Face2D:
-    """A 2D face file as it is, or a face definition turned into its 2D face (width x
-    height, default 640x480; its animation tables built first when it has none)."""
-    import sys
-
-    from facecast.player.face2d import DEFAULT_SIZE, build_face2d, is_face2d_file, read_face2d
-
-    if is_face2d_file(path):
-        return read_face2d(path)
-    from facecast.codec.face_xml import read_face
-
-    face = read_face(path)
-    if not face.tables:
-        from facecast.animation.fat import build_fat
-
-        face, _ = build_fat(face)
-        print(f"note: {path} has no animation tables; built them automatically",
-              file=sys.stderr)
-    return build_face2d(face, width or DEFAULT_SIZE[0], height or DEFAULT_SIZE[1])
-
-
-def render_2d(animation: str | os.PathLike, face: str | os.PathLike, output: str | os.PathLike,
-              width: int = 640, height: int = 480, fps: float | None = None) -> int:
-    """Render an animation (.fap or .fba) with the 2D player into an MP4 video or a folder
-    of PNG frames (facecast.player.video); returns the number of frames.
-
-    ``face`` is a 2D face file (played at width x height: its portrait is scaled when its
-    size differs) or a face definition (its 2D face is built at width x height first).
-    ``fps`` resamples the animation (default: its own rate)."""
-    return _render_2d(animation, face, output, width, height, fps)[0]
-
-
-def _render_2d(animation, face, output, width: int, height: int, fps: float | None
-               ) -> tuple[int, float]:
-    from facecast.player.video import (
-        output_kind,
-        read_animation,
-        write_png_frames,
-        write_video,
-    )
-
-    kind = output_kind(output)
-    seq = read_animation(animation)
-    if seq.n_frames == 0:
-        raise FacecastError(f"{animation}: the animation has no frame")
-    from facecast.player.video import resampled
-
-    seq = resampled(seq, fps)
-    face2d = load_face2d_for(face, width, height)
-    frames = render_animation(face2d, seq, width, height)
-    if kind == "video":
-        return write_video(frames, output, seq.fps), seq.fps
-    return write_png_frames(frames, output), seq.fps
-
-
-def cmd_render_2d(args) -> int:
-    """``facecast render ANIM --face FACE.xml --mode 2d -o OUT.mp4|DIR``: the 2D player's
-    frames. Reads args.animation, args.face, args.output, args.size ('640x480', the
-    default) and args.fps (None: the animation's)."""
-    from facecast.player.video import output_kind, parse_size
-
-    width, height = parse_size(getattr(args, "size", None) or "640x480")
-    count, rate = _render_2d(args.animation, args.face, args.output, width, height,
-                             getattr(args, "fps", None))
-    what = "video" if output_kind(args.output) == "video" else "PNG frames"
-    print(f"wrote {args.output}  ({what}: {count} frames, {width}x{height}, {rate:g} fps, "
-          "2D warped portrait)")
-    return 0

@@ -12,13 +12,16 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from facecast.animation.engine import Deformer
 from facecast.errors import FacecastError
 from facecast.model.face_model import FaceModel
 from facecast.model.fap_sequence import FapSequence
+from facecast.player.render3d import Renderer
 
 
 def display_available() -> bool:
@@ -45,9 +48,6 @@ class WindowPlayer:
     def __init__(self, face: FaceModel, seq: FapSequence, width: int = 640,
                  height: int = 480, view: str = "frontal", loop: bool = True,
                  fps: float | None = None) -> None:
-        from facecast.animation.engine import Deformer
-        from facecast.player.render3d import Renderer
-
         if seq.n_frames == 0:
             raise FacecastError("the animation has no frames to play")
         self.face, self.seq = face, seq
@@ -181,8 +181,6 @@ class WindowPlayer:
 
     def run(self, max_seconds: float | None = None) -> None:
         """Open the window and play until quit (or ``max_seconds`` of wall-clock time)."""
-        import time
-
         import pygame
 
         self.open()
@@ -201,40 +199,3 @@ class WindowPlayer:
                     time.sleep(spare)
         finally:
             pygame.display.quit()
-
-
-def cmd_play(args) -> int:
-    """Play an animation (.fap or .fba) on a face definition in a window."""
-    from facecast.animation.fat import build_fat
-    from facecast.codec.face_xml import read_face
-    from facecast.player.video import parse_size, read_animation
-
-    width, height = parse_size(args.size)
-    if not display_available():
-        raise FacecastError("no display to open a window on (DISPLAY is not set): use "
-                            "'facecast render' to write the frames to a video or PNGs")
-    seq = read_animation(args.animation)
-    face = read_face(args.face)
-    if not face.tables:
-        face, _ = build_fat(face)
-    player = WindowPlayer(face, seq, width, height, args.view, loop=not args.no_loop,
-                          fps=args.fps)
-    print("keys: space play/pause, left/right step (shift: 10), home/end, l loop, "
-          "v view, q quit")
-    player.run(max_seconds=args.seconds)
-    return 0
-
-
-def add_play_parser(sub):
-    """The ``play`` subcommand on an argparse subparsers object."""
-    p = sub.add_parser("play", help="play an animation on a face in a window (real time)",
-                       description=cmd_play.__doc__)
-    p.add_argument("animation", metavar="ANIM", help="a .fap or .fba animation")
-    p.add_argument("--face", required=True, metavar="FACE.xml", help="face definition")
-    p.add_argument("--size", default="640x480", metavar="WxH", help="window size")
-    p.add_argument("--view", choices=("frontal", "three-quarter"), default="frontal")
-    p.add_argument("--fps", type=float, help="play at this rate (default: the animation's)")
-    p.add_argument("--no-loop", action="store_true", help="stop at the last frame")
-    p.add_argument("--seconds", type=float, help="close the window after this many seconds")
-    p.set_defaults(func=cmd_play)
-    return p
