@@ -13,6 +13,25 @@ class FacecastError(Exception):
     """Base class of every error facecast raises on purpose."""
 
 
+class OptionError(FacecastError):
+    """A value a caller chose that cannot be taken: ``option`` names the parameter ("fps",
+    "loa"), ``value`` is the value as given (None when the reason needs none) and ``reason``
+    what is wrong with it. The message is ``OPTION VALUE: REASON``; a command line or a query
+    words it in its own terms with :meth:`worded`."""
+
+    def __init__(self, option: str, reason: str, value: str | None = None) -> None:
+        self.option = option
+        self.reason = reason
+        self.value = value
+        super().__init__(self.worded(option))
+
+    def worded(self, name: str, separator: str = " ") -> str:
+        """The message with the option called ``name`` and joined to its value by
+        ``separator``."""
+        given = "" if self.value is None else f"{separator}{self.value}"
+        return f"{name}{given}: {self.reason}"
+
+
 class FileLocatedError(FacecastError):
     """An error in a file, located by path and line (or byte offset)."""
 

@@ -165,7 +165,9 @@ def test_a_plain_stream_is_refused_with_advice():
 
     seq = _all_faps(40)
     data = encode_fba(seq, plane_start_codes=True)
-    with pytest.raises(AdaptationError, match="--scalable"):
+    # the library says what to do in its own words; the command names the flag
+    # (tests/test_cli.py, test_library_errors_are_worded_by_the_command)
+    with pytest.raises(AdaptationError, match="encode it in the scalable layout"):
         adapt(data, gbsd_bytes(plain_units(data, 10)), _Ctx())
 
 

@@ -232,3 +232,30 @@ def test_adapt_by_overrides_alone_needs_no_context(tmp_path, capsys):
     assert main(base + ["--loa", "head=low", "-o", str(never)]) == 2
     assert "--loa: the head region is always sent" in capsys.readouterr().err
     assert not never.exists()
+
+
+def test_library_errors_are_worded_by_the_command(tmp_path, capsys, monkeypatch):
+    """Library errors name no flag; the command that passed the value names its own."""
+    from facecast.codec.fap_text import write_fap
+    from facecast.model.fap_sequence import FapSequence
+
+    anim, stream, gbsd = tmp_path / "a.fap", tmp_path / "a.fba", tmp_path / "a.gbsd.xml"
+    write_fap(FapSequence.zeros(30, fps=25, active=(3, 19)), anim)
+    assert main(["encode", str(anim), "-o", str(stream), "--gbsd", str(gbsd)]) == 0
+    capsys.readouterr()
+    never = tmp_path / "never.fba"
+    assert main(["adapt", str(stream), "--gbsd", str(gbsd), "--loa", "low", "-o",
+                 str(never)]) == 2
+    err = capsys.readouterr().err
+    assert "plain FAP stream" in err and "(facecast encode --scalable)" in err
+    assert not never.exists()
+    # a window player's frame rate: the library's "fps" is play's --fps
+    import facecast.player.window as window
+
+    monkeypatch.setattr(window, "display_available", lambda: True)
+    face = tmp_path / "face.xml"
+    assert main(["demo", "--out", str(tmp_path / "d"), "--triangles", "1000"]) == 0
+    face = tmp_path / "d" / "face.xml"
+    capsys.readouterr()
+    assert main(["play", str(anim), "--face", str(face), "--fps", "1e9"]) == 2
+    assert "facecast: error: --fps 1e+09: play at 0.01 to 1000" in capsys.readouterr().err

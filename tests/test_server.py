@@ -597,6 +597,21 @@ def test_a_corrupted_gbsd_item_is_400(tmp_path, items):
         assert "error" in listing["badaqos"] and listing["mismatch"]["frames"] == 200
 
 
+def test_an_item_file_of_another_kind_is_named_for_what_it_is(tmp_path, items):
+    """The server recognises item files by the format registry, not by their names alone."""
+    root = tmp_path / "root"
+    root.mkdir()
+    talk = items["talk"]
+    fap_text = b"2.1 talk 25 1\n0 0 1\n0\n"
+    _write_item(root, Item("textual", fap_text, talk.gbsd, None, 0))
+    _write_item(root, Item("swapped", talk.data, talk.data, None, 0))
+    with Running(server_mod.make_app(root)) as running:
+        assert_error(get(running, "/items/textual?context=pc"), 400,
+                     r"textual\.fba is an ASCII FAP animation, not an MPEG-4 FAP bitstream")
+        assert_error(get(running, "/items/swapped?context=pc"), 400,
+                     r"swapped\.gbsd\.xml is an MPEG-4 FAP bitstream \(FBA\), not an MPEG-21 gBSD")
+
+
 def test_a_slow_adaptation_is_503_and_its_result_is_kept(tmp_path, items, monkeypatch):
     root = tmp_path / "root"
     root.mkdir()

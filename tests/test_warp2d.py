@@ -542,13 +542,15 @@ def test_write_face2d_is_all_or_nothing(face2d, tmp_path):
 
 def test_absurd_frame_rates_are_clear_errors(face3d):
     from facecast.cli.common import resampled
-    from facecast.errors import FacecastError
+    from facecast.errors import FacecastError, OptionError
     from facecast.player.window import WindowPlayer
 
     seq = FapSequence.zeros(125, fps=25, active=(3,))
     for fps in (1e9, float("inf"), 0.0, -5.0, float("nan")):
         with pytest.raises(FacecastError, match="--fps"):
             resampled(seq, fps)
-        with pytest.raises(FacecastError, match="--fps"):
+        # the library names its parameter; the play command words it as --fps
+        # (tests/test_cli.py, test_library_errors_are_worded_by_the_command)
+        with pytest.raises(OptionError, match="^fps "):
             WindowPlayer(face3d, seq, 32, 24, fps=fps)
     assert resampled(seq, 50).n_frames == 250

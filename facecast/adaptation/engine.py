@@ -23,7 +23,7 @@ from facecast.adaptation.context import DEFAULT_PROCESSING_CLASS, PROCESSING_BUD
 from facecast.adaptation.gbsdtobin import GbsdToBinError, gbsd_to_bin, rebase, resolve_addresses
 from facecast.adaptation.transform import package_stylesheet, run_stylesheet, user_stylesheet
 from facecast.codec.gbsd import GBSD_NS, GBSD_NS_2003
-from facecast.errors import FacecastError, FileLocatedError
+from facecast.errors import FileLocatedError, OptionError
 from facecast.mpeg4.loa import ADAPTABLE, LEVELS, REGIONS, level_index, region_number
 from facecast.xml_safety import load_schema, parse_xml_bytes, schema_errors
 
@@ -35,23 +35,14 @@ class AdaptationError(FileLocatedError):
     """A stream, description or request the engine cannot adapt."""
 
 
-class OverrideError(FacecastError):
+class OverrideError(OptionError):
     """An explicit choice the stream cannot take: ``option`` is ``"loa"`` (the level of
-    articulation) or ``"fps"`` (the frame rate), ``value`` the value as given (None when the
-    reason needs none) and ``reason`` what is wrong with it. A command line or a query words it
-    in its own terms; the message itself is ``OPTION VALUE: REASON``."""
+    articulation) or ``"fps"`` (the frame rate)."""
 
-    def __init__(self, option: str, reason: str, value: str | None = None) -> None:
-        self.option = option
-        self.reason = reason
-        self.value = value
-        super().__init__(self.worded(option))
 
-    def worded(self, name: str, separator: str = " ") -> str:
-        """The message with the option called ``name`` and joined to its value by
-        ``separator``."""
-        given = "" if self.value is None else f"{separator}{self.value}"
-        return f"{name}{given}: {self.reason}"
+class PlainStreamError(AdaptationError):
+    """A plain (not scalable) stream given to the engine, which can only adapt the scalable
+    layout by byte copying."""
 
 
 @dataclass
@@ -176,9 +167,9 @@ def _stylesheet_for(doc: etree._Element, path) -> str:
         if label.startswith(prefix):
             return name
     if label.startswith(":FBA:"):
-        raise AdaptationError("this gBSD describes a plain FAP stream, whose arithmetic-coded "
-                              "frames cannot lose FAPs or frames by byte copying: encode it "
-                              "with --scalable to adapt it", path)
+        raise PlainStreamError("this gBSD describes a plain FAP stream, whose arithmetic-coded "
+                               "frames cannot lose FAPs or frames by byte copying: encode it "
+                               "in the scalable layout to adapt it", path)
     raise AdaptationError(f"no packaged stylesheet adapts streams labelled {label!r} (pass "
                           "one explicitly)", path)
 

@@ -99,6 +99,8 @@ from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from facecast.adaptation.formats import ADAPTATION_FORMATS
+from facecast.codec.formats import CODEC_FORMATS, HEAD_BYTES, FileFormat, FormatRegistry, article
 from facecast.errors import FacecastError, FileLocatedError
 
 if TYPE_CHECKING:
@@ -119,7 +121,12 @@ ITEM_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}")
 #: Serialises every engine.adapt call in this process (see the module docstring).
 ENGINE_LOCK = threading.Lock()
 
-_RESERVED_SUFFIXES = (".gbsd", ".aqos")
+#: The formats an item's files may have, and the file name ending of each part of an item.
+ITEM_FORMATS = FormatRegistry(CODEC_FORMATS + ADAPTATION_FORMATS)
+STREAM_SUFFIX = ITEM_FORMATS["fba"].suffixes[0]
+GBSD_SUFFIX = ITEM_FORMATS["gbsd"].suffixes[0]
+AQOS_SUFFIX = ITEM_FORMATS["aqos"].suffixes[0]
+_RESERVED_SUFFIXES = tuple(s.removesuffix(".xml") for s in (GBSD_SUFFIX, AQOS_SUFFIX))
 _QUERY_KEYS = ("context", "loa", "fps")
 _MAX_QUERY_VALUE = 256
 _MAX_QUERY_STRING = 2048
@@ -247,11 +254,11 @@ class ContentRoot:
         """The item's files, or None when it is not an item of this root."""
         if not valid_name(name):
             return None
-        stream = self._inside(f"{name}.fba")
-        gbsd = self._inside(f"{name}.gbsd.xml")
+        stream = self._inside(name + STREAM_SUFFIX)
+        gbsd = self._inside(name + GBSD_SUFFIX)
         if stream is None or gbsd is None:
             return None
-        aqos = self._inside(f"{name}.aqos.xml")
+        aqos = self._inside(name + AQOS_SUFFIX)
 
         def sig(found):
             return None if found is None else (found[1].st_mtime_ns, found[1].st_size)
@@ -268,8 +275,8 @@ class ContentRoot:
             raise FacecastError(f"cannot list the content root ({exc.strerror or exc})"
                                 ) from None
         for entry in entries:
-            if entry.name.endswith(".fba"):
-                name = entry.name[:-4]
+            if entry.name.endswith(STREAM_SUFFIX):
+                name = entry.name.removesuffix(STREAM_SUFFIX)
                 if self.files(name) is not None:
                     out.append(name)
         return sorted(out)
@@ -302,13 +309,24 @@ def _load_item(root: ContentRoot, name: str, files: _Files) -> Item:
     from facecast.adaptation.aqos import compute_aqos
     from facecast.adaptation.decision import aqos_from_xml
 
-    data = _read_regular(files.stream, root.root)
-    gbsd = _read_regular(files.gbsd, root.root)
+    data = _checked_kind(_read_regular(files.stream, root.root), "fba", name + STREAM_SUFFIX)
+    gbsd = _checked_kind(_read_regular(files.gbsd, root.root), "gbsd", name + GBSD_SUFFIX)
     if files.aqos is not None:
-        aqos = aqos_from_xml(_read_regular(files.aqos, root.root), f"{name}.aqos.xml")
+        shipped = _checked_kind(_read_regular(files.aqos, root.root), "aqos",
+                                name + AQOS_SUFFIX)
+        aqos = aqos_from_xml(shipped, name + AQOS_SUFFIX)
     else:
-        aqos = compute_aqos(data, f"{name}.fba")
+        aqos = compute_aqos(data, name + STREAM_SUFFIX)
     return Item(name, data, gbsd, aqos, files.signature)
+
+
+def _checked_kind(data: bytes, expected: str, shown: str) -> bytes:
+    """An item file's bytes, refused when their content is another known kind of file."""
+    found: FileFormat | None = ITEM_FORMATS.identify_bytes(data[:HEAD_BYTES])
+    if found is not None and found.name != expected:
+        raise FacecastError(f"{shown} is {article(found.title)}, not "
+                            f"{article(ITEM_FORMATS[expected].title)}")
+    return data
 
 
 # ---------------------------------------------------------------------------- adaptation
@@ -328,8 +346,8 @@ def call_engine(item: Item, context, ucd, loa, fps) -> engine.Adaptation:
 
     with ENGINE_LOCK:
         return engine.adapt(item.data, item.gbsd, context, aqos=item.aqos, ucd=ucd, loa=loa,
-                            fps=fps, path=f"{item.name}.fba",
-                            gbsd_path=f"{item.name}.gbsd.xml")
+                            fps=fps, path=item.name + STREAM_SUFFIX,
+                            gbsd_path=item.name + GBSD_SUFFIX)
 
 
 _PROFILE_CONTEXTS: dict[str, object] = {}

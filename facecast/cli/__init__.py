@@ -16,7 +16,7 @@ import warnings
 from collections.abc import Sequence
 
 import facecast
-from facecast.errors import FacecastError
+from facecast.errors import FacecastError, OptionError
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
@@ -73,6 +73,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # the reader (head, less) stopped reading: stop quietly
         _silence_stdout()
         return EXIT_BROKEN_PIPE
+    except OptionError as exc:  # a library's parameter is this command's --option
+        print(f"facecast: error: {exc.worded('--' + exc.option.replace('_', '-'))}",
+              file=sys.stderr)
+        return 2
     except FacecastError as exc:
         print(f"facecast: error: {exc}", file=sys.stderr)
         return 2

@@ -11,12 +11,12 @@ from facecast.errors import FacecastError
 
 def run(args: argparse.Namespace) -> int:
     """Adapt a scalable FAP stream to a device's context (MPEG-21 DIA)."""
-    from facecast.adaptation.engine import OverrideError
+    from facecast.adaptation.engine import PlainStreamError
 
     try:
         return _adapt(args)
-    except OverrideError as exc:  # the engine's loa/fps are this command's --loa/--fps
-        raise FacecastError(exc.worded(f"--{exc.option}")) from None
+    except PlainStreamError as exc:
+        raise FacecastError(f"{exc} (facecast encode --scalable)") from None
 
 
 def _adapt(args: argparse.Namespace) -> int:

@@ -11,6 +11,7 @@ from pathlib import Path
 from facecast.adaptation.formats import ADAPTATION_FORMATS
 from facecast.codec.formats import CODEC_FORMATS, FormatRegistry
 from facecast.errors import FacecastError
+from facecast.player.formats import PLAYER_FORMATS
 
 __all__ = ["aqos_path_for", "check_outputs", "face_with_tables", "note", "parse_size",
            "read_animation", "registry", "resampled", "say"]
@@ -32,7 +33,7 @@ def note(text: str) -> None:
 @cache
 def registry() -> FormatRegistry:
     """Every file format the commands know: the codec's, the adaptation's and the players'."""
-    return FormatRegistry(CODEC_FORMATS + ADAPTATION_FORMATS)
+    return FormatRegistry(CODEC_FORMATS + ADAPTATION_FORMATS + PLAYER_FORMATS)
 
 
 def check_outputs(outputs: list, inputs: list) -> None:
@@ -58,7 +59,7 @@ def aqos_path_for(stream: Path) -> Path:
 
 def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
     """WIDTHxHEIGHT, such as 640x480, as (width, height); errors name ``option``."""
-    from facecast.player.render3d import MAX_SIDE
+    from facecast.player.size import MAX_SIDE
 
     m = _SIZE.fullmatch(text or "")
     if not m:
@@ -77,11 +78,11 @@ def read_animation(path: str | os.PathLike, reader: str | None = None):
 
 def face_with_tables(path: str | os.PathLike, *, announce: bool = True):
     """The face definition at ``path``, with animation tables built if it has none (and a
-    note saying so unless ``announce`` is false)."""
+    note saying so unless ``announce`` is false); another kind of file is named for what it
+    is."""
     from facecast.animation.fat import build_fat
-    from facecast.codec.face_xml import read_face
 
-    face = read_face(path)
+    face = registry().load(path, "face", hint={"face2d": "render --mode 2d"})
     if not face.tables:
         face, _ = build_fat(face)
         if announce:

@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import argparse
 
-from facecast.cli.common import say
+from facecast.cli.common import registry, say
 
 
 def run(args: argparse.Namespace) -> int:
     """Decode a binary FAP bitstream to an ASCII .fap file."""
     from facecast.codec.fap_text import write_fap
-    from facecast.codec.fba import read_fba
 
-    seq = read_fba(args.input)
+    seq = registry().load(args.input, "fba", reader="decode", hint={"fap": "encode"})
     write_fap(seq, args.output)
     say(f"wrote {args.output}  ({seq.n_frames} frames at {seq.fps:g} fps, "
         f"{len(seq.active_faps())} FAPs)")

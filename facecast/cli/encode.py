@@ -5,13 +5,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from facecast.cli.common import aqos_path_for, check_outputs, say
+from facecast.cli.common import aqos_path_for, check_outputs, registry, say
 from facecast.errors import FacecastError
 
 
 def run(args: argparse.Namespace) -> int:
     """Encode a .fap animation as a binary MPEG-4 FAP bitstream, with its gBSD."""
-    from facecast.codec.fap_text import read_fap
     from facecast.codec.fba.encoder import encode_fba
     from facecast.codec.fba.plain import plain_units
     from facecast.codec.fba.scalable import encode_scalable
@@ -29,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     if args.scalable and args.gbsd:
         outputs.append(aqos_path_for(Path(args.output)))
     check_outputs(outputs, [args.input])
-    seq = read_fap(args.input)
+    seq = registry().load(args.input, "fap", reader="encode", hint={"fba": "decode"})
     if args.scalable:
         data, units = encode_scalable(seq, fap_quant=args.quant,
                                       segment_frames=args.segment_frames, coding=args.coding)

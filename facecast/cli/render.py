@@ -7,7 +7,14 @@ import argparse
 import os
 from pathlib import Path
 
-from facecast.cli.common import face_with_tables, parse_size, read_animation, resampled, say
+from facecast.cli.common import (
+    face_with_tables,
+    parse_size,
+    read_animation,
+    registry,
+    resampled,
+    say,
+)
 from facecast.errors import FacecastError
 from facecast.player.size import DEFAULT_SIZE
 from facecast.player.video import VIDEO_SUFFIXES, write_png_frames, write_video
@@ -42,10 +49,10 @@ def _face2d(path: str | os.PathLike, width: int, height: int):
     """A 2D face file as it is, or a face definition turned into its 2D face (width x
     height; its animation tables built first when it has none)."""
     from facecast.player.face2d_build import build_face2d
-    from facecast.player.face2d_io import is_face2d_file, read_face2d
 
-    if is_face2d_file(path):
-        return read_face2d(path)
+    found = registry().identify(path)
+    if found is not None and found.name == "face2d":
+        return found.load(Path(path))
     return build_face2d(face_with_tables(path), width or DEFAULT_SIZE[0],
                         height or DEFAULT_SIZE[1])
 

@@ -4,28 +4,13 @@ one frame."""
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-from facecast.cli.common import face_with_tables, say
+from facecast.cli.common import face_with_tables, read_animation, say
 from facecast.errors import FacecastError
 from facecast.player.camera import VIEWS
 from facecast.player.size import DEFAULT_SIZE, parse_size
 
 __all__ = ["register", "run"]
-
-
-def _read_anim(path: Path):
-    """The animation: an FBA bitstream by its suffix or start code, else an ASCII .fap file."""
-    from facecast.codec.fap_text import read_fap
-    from facecast.codec.fba import read_fba
-
-    if not path.is_file():
-        raise FacecastError(f"{path}: no such file")
-    with path.open("rb") as handle:
-        head = handle.read(4)
-    if path.suffix.lower() == ".fba" or head.startswith(b"\x00\x00\x01"):
-        return read_fba(path)
-    return read_fap(path)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,7 +20,7 @@ def run(args: argparse.Namespace) -> int:
     from facecast.player.svg import animated_svg, gouraud_svg
 
     size = parse_size(args.size, "--size")
-    seq = _read_anim(Path(args.animation))
+    seq = read_animation(args.animation)
     if seq.n_frames == 0:
         raise FacecastError(f"{args.animation}: the animation has no frame")
     frame = args.gouraud_frame

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from facecast.animation.engine import Deformer
-from facecast.errors import FacecastError
+from facecast.errors import FacecastError, OptionError
 from facecast.model.face_model import FaceModel
 from facecast.model.fap_sequence import FapSequence
 from facecast.player.render3d import Renderer
@@ -53,7 +53,7 @@ class WindowPlayer:
         self.face, self.seq = face, seq
         self.fps = float(seq.fps if fps is None else fps)
         if not (np.isfinite(self.fps) and 0.01 <= self.fps <= 1000):
-            raise FacecastError(f"--fps {self.fps:g}: play at 0.01 to 1000 frames per second")
+            raise OptionError("fps", "play at 0.01 to 1000 frames per second", f"{self.fps:g}")
         self.size = (int(width), int(height))
         self.deformer = Deformer(face)
         self._values = self.deformer.effective_values(seq)
