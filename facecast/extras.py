@@ -9,8 +9,8 @@ from facecast.errors import FacecastError
 
 #: The extras of pyproject.toml, by the module each brings, and the feature it serves.
 EXTRAS: dict[str, tuple[str, str]] = {
-    "aiohttp": ("server", "the adaptation server and client"),
-    "pygame": ("window", "the window player"),
+    "aiohttp": ("server", "the adaptation server and its client"),
+    "pygame": ("window", "the window player and its keys"),
 }
 
 
@@ -27,5 +27,5 @@ def require(module: str) -> ModuleType:
         if top not in EXTRAS or (exc.name and exc.name.split(".")[0] != top):
             raise
         extra, feature = EXTRAS[top]
-        raise MissingExtraError(f"{feature} needs {top}, which is not installed: "
+        raise MissingExtraError(f"{top}, which {feature} need, is not installed: "
                                 f'pip install "facecast[{extra}]"') from None

@@ -40,3 +40,37 @@ def test_every_extra_is_declared_in_pyproject():
         assert any("facecast[" in req and extra in req for req in extras["test"]), extra
     core = " ".join(project["project"]["dependencies"])
     assert not any(module in core for module in EXTRAS)
+
+
+@pytest.mark.parametrize("blocked, argv, extra", [
+    ("aiohttp", ["serve", "--root", ".", "--port", "0"], "server"),
+    ("aiohttp", ["fetch", "http://127.0.0.1:9/items/x", "--context", "pc", "-o", "{out}"],
+     "server"),
+])
+def test_commands_without_their_extra_say_one_line(tmp_path, blocked, argv, extra):
+    import subprocess
+    from pathlib import Path
+
+    out = tmp_path / "never.fba"
+    argv = [a.replace("{out}", str(out)) for a in argv]
+    script = (f"import sys; sys.modules[{blocked!r}] = None\n"
+              "from facecast.cli import main\n"
+              f"sys.exit(main({argv!r}))\n")
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                            cwd=Path(__file__).resolve().parents[1], timeout=120)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and f'pip install "facecast[{extra}]"' in lines[0], result.stderr
+    assert not out.exists()
+
+
+def test_play_without_pygame_says_so_before_anything_else(tmp_path, monkeypatch, capsys):
+    import facecast.player.window as window
+    from facecast.cli import main
+
+    monkeypatch.setattr(window, "display_available", lambda: True)
+    monkeypatch.setitem(sys.modules, "pygame", None)
+    assert main(["play", "absent.fap", "--face", "absent.xml"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert 'pip install "facecast[window]"' in captured.err

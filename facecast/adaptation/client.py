@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 from urllib.parse import urlsplit
 
 from facecast.errors import FacecastError
+from facecast.extras import require
 
 if TYPE_CHECKING:
     import aiohttp
@@ -98,7 +99,7 @@ def _check_url(url: str) -> str:
 
 
 async def _error_from(response: aiohttp.ClientResponse, url: str) -> FetchError:
-    import aiohttp
+    aiohttp = require("aiohttp")
 
     try:
         body = await response.content.read(_MAX_ERROR_BODY)
@@ -114,7 +115,7 @@ async def fetch_async(url: str, context: str | os.PathLike | bytes, *, loa: str 
                       fps: float | None = None, timeout: float = 30.0
                       ) -> tuple[bytes, dict]:
     """The stream adapted to ``context`` and the decision summary (see the module docstring)."""
-    import aiohttp
+    aiohttp = require("aiohttp")
 
     url = _check_url(url)
     profile, body = _request_for(context)

@@ -102,6 +102,7 @@ from typing import TYPE_CHECKING
 from facecast.adaptation.formats import ADAPTATION_FORMATS
 from facecast.codec.formats import CODEC_FORMATS, HEAD_BYTES, FileFormat, FormatRegistry, article
 from facecast.errors import FacecastError, FileLocatedError
+from facecast.extras import require
 
 if TYPE_CHECKING:
     from aiohttp import web
@@ -138,7 +139,7 @@ _ITEM_CACHE = 256
 
 @cache
 def _app_key() -> web.AppKey:
-    from aiohttp import web
+    web = require("aiohttp.web")
 
     return web.AppKey("facecast_server_state", _State)
 
@@ -154,7 +155,7 @@ class _HTTPProblem(Exception):
 
 def _json_error(status: int, message: str, headers: Mapping[str, str] | None = None
                 ) -> web.Response:
-    from aiohttp import web
+    web = require("aiohttp.web")
 
     return web.json_response({"error": message}, status=status, headers=headers)
 
@@ -549,7 +550,7 @@ def _state(request: web.Request) -> _State:
 async def _errors(request: web.Request, handler) -> web.StreamResponse:
     """Every error as JSON; unexpected ones logged and reported generically (500). (The
     middleware of every app: make_app marks it with web.middleware.)"""
-    from aiohttp import web
+    web = require("aiohttp.web")
 
     try:
         return await handler(request)
@@ -573,14 +574,14 @@ async def _errors(request: web.Request, handler) -> web.StreamResponse:
 
 
 async def _health(request: web.Request) -> web.Response:
-    from aiohttp import web
+    web = require("aiohttp.web")
 
     names = await asyncio.get_running_loop().run_in_executor(None, _state(request).root.names)
     return web.json_response({"status": "ok", "items": len(names)})
 
 
 async def _items(request: web.Request) -> web.Response:
-    from aiohttp import web
+    web = require("aiohttp.web")
 
     state = _state(request)
     try:
@@ -625,7 +626,7 @@ async def _adaptation_request(request: web.Request) -> _Request:
 
 
 async def _adapted(request: web.Request, kind: str) -> web.Response:
-    from aiohttp import web
+    web = require("aiohttp.web")
 
     state = _state(request)
     name = request.match_info["name"]
@@ -662,7 +663,7 @@ async def _gbsd(request: web.Request) -> web.Response:
 def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
              cache_items: int = 64, workers: int = 2) -> web.Application:
     """The adaptation server's aiohttp application for a content root."""
-    from aiohttp import web
+    web = require("aiohttp.web")
 
     from facecast.adaptation import engine, transform
 
@@ -717,7 +718,7 @@ def _url(host: str, port: int) -> str:
 
 async def _serve(app: web.Application, host: str, port: int,
                  on_ready: Callable[[str], None] | None) -> None:
-    from aiohttp import web
+    web = require("aiohttp.web")
 
     runner = web.AppRunner(app, handle_signals=False)
     await runner.setup()

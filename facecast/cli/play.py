@@ -6,6 +6,7 @@ import argparse
 
 from facecast.cli.common import face_with_tables, parse_size, read_animation, say
 from facecast.errors import FacecastError
+from facecast.extras import require
 
 __all__ = ["register", "run"]
 
@@ -20,6 +21,7 @@ def run(args: argparse.Namespace) -> int:
     if not display_available():
         raise FacecastError("no display to open a window on (DISPLAY is not set): use "
                             "'facecast render' to write the frames to a video or PNGs")
+    require("pygame")  # before any work: a missing extra is the first thing to say
     seq = read_animation(args.animation)
     face = face_with_tables(args.face, announce=False)
     player = WindowPlayer(face, seq, width, height, args.view, loop=not args.no_loop,

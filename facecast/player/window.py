@@ -19,6 +19,7 @@ import numpy as np
 
 from facecast.animation.engine import Deformer
 from facecast.errors import FacecastError, OptionError
+from facecast.extras import require
 from facecast.model.face_model import FaceModel
 from facecast.model.fap_sequence import FapSequence
 from facecast.player.render3d import Renderer
@@ -137,7 +138,7 @@ class WindowPlayer:
             raise FacecastError("no display to open a window on (DISPLAY is not set): use "
                                 "'facecast render' to write the frames to a video or PNGs")
         os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
-        import pygame
+        pygame = require("pygame")
 
         pygame.display.init()
         pygame.font.init()
@@ -150,7 +151,7 @@ class WindowPlayer:
 
     def draw(self) -> np.ndarray:
         """Draw the current frame and the counter; returns the picture shown (h, w, 3)."""
-        import pygame
+        pygame = require("pygame")
 
         image = self.frame_image()
         surface = pygame.surfarray.make_surface(np.ascontiguousarray(image.swapaxes(0, 1)))
@@ -162,13 +163,13 @@ class WindowPlayer:
 
     def screen_pixels(self) -> np.ndarray:
         """What the window shows now (h, w, 3) uint8, read back from the display surface."""
-        import pygame
+        pygame = require("pygame")
 
         return pygame.surfarray.array3d(pygame.display.get_surface()).swapaxes(0, 1).copy()
 
     def poll(self) -> None:
         """Handle the pending window events."""
-        import pygame
+        pygame = require("pygame")
 
         names = {pygame.K_SPACE: "space", pygame.K_LEFT: "left", pygame.K_RIGHT: "right",
                  pygame.K_HOME: "home", pygame.K_END: "end", pygame.K_l: "l", pygame.K_v: "v",
@@ -181,7 +182,7 @@ class WindowPlayer:
 
     def run(self, max_seconds: float | None = None) -> None:
         """Open the window and play until quit (or ``max_seconds`` of wall-clock time)."""
-        import pygame
+        pygame = require("pygame")
 
         self.open()
         try:
