@@ -8,33 +8,35 @@ from pathlib import Path
 from facecast.cli.common import aqos_path_for, check_outputs, registry, say
 from facecast.errors import FacecastError
 
+#: The encoder's option names as this command's flags.
+FLAGS = {"fap_quant": "--quant", "intra_period": "--intra", "segment_frames": "--segment-frames",
+         "coding": "--coding"}
+
 
 def run(args: argparse.Namespace) -> int:
     """Encode a .fap animation as a binary MPEG-4 FAP bitstream, with its gBSD."""
-    from facecast.codec.fba.encoder import encode_fba
+    from facecast.codec.fba.codings import coding_named
     from facecast.codec.fba.plain import plain_units
-    from facecast.codec.fba.scalable import encode_scalable
+    from facecast.codec.fba.scalable import write_scalable
+    from facecast.codec.fba.syntax import EncodeOptions, EncoderOptionError
     from facecast.codec.gbsd import gbsd_bytes
     from facecast.fileio import write_bytes_atomic
 
-    if not 1 <= args.quant <= 31:
-        raise FacecastError(f"--quant {args.quant}: fap_quant is 1..31")
-    if args.intra < 0:
-        raise FacecastError(f"--intra {args.intra}: the intra period must be 0 or more")
-    if args.scalable and not (2 <= args.segment_frames <= 65534 and args.segment_frames % 2 == 0):
-        raise FacecastError(f"--segment-frames {args.segment_frames}: the scalable layout "
-                            "needs an even number from 2 to 65534")
+    try:  # the codec checks its options once; its names are this command's flags
+        options = EncodeOptions(fap_quant=args.quant, intra_period=args.intra,
+                                plane_start_codes=bool(args.gbsd), coding=args.coding,
+                                segment_frames=args.segment_frames if args.scalable else 500)
+    except EncoderOptionError as exc:
+        raise FacecastError(exc.worded(FLAGS[exc.option])) from None
     outputs = [args.output] + ([args.gbsd] if args.gbsd else [])
     if args.scalable and args.gbsd:
         outputs.append(aqos_path_for(Path(args.output)))
     check_outputs(outputs, [args.input])
     seq = registry().load(args.input, "fap", reader="encode", hint={"fba": "decode"})
     if args.scalable:
-        data, units = encode_scalable(seq, fap_quant=args.quant,
-                                      segment_frames=args.segment_frames, coding=args.coding)
+        data, units = write_scalable(seq, options)
     else:
-        data = encode_fba(seq, fap_quant=args.quant, intra_period=args.intra,
-                          plane_start_codes=bool(args.gbsd), coding=args.coding)
+        data = coding_named(options.coding).encode(seq, options)
         units = plain_units(data, args.segment_frames) if args.gbsd else []
     gbsd = gbsd_bytes(units, bitstream_uri=Path(args.output).name) if args.gbsd else None
     aqos = None

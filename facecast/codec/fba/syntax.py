@@ -16,7 +16,7 @@ import numpy as np
 
 from facecast.codec.fba import ranges
 from facecast.codec.fba.bits import BitReader, BitWriter
-from facecast.errors import FacecastError
+from facecast.errors import FacecastError, OptionError
 from facecast.mpeg4.faps import GROUP_BOUNDS, NUM_FAPS
 from facecast.mpeg4.visemes import BLEND_MAX
 
@@ -55,6 +55,10 @@ class EncoderError(FacecastError):
     """A FapSequence or an option the FAP bitstream encoder cannot write."""
 
 
+class EncoderOptionError(OptionError, EncoderError):
+    """An encoder option out of its range: ``option`` names the EncodeOptions field."""
+
+
 class EncoderWarning(UserWarning):
     """The encoder had to change the data (a value clamped to what the syntax can carry)."""
 
@@ -81,18 +85,20 @@ class EncodeOptions:
 
     def __post_init__(self) -> None:
         if self.coding not in PLAIN_CODINGS:
-            raise EncoderError(f"coding must be 'arithmetic' or 'dct', not {self.coding!r}")
+            raise EncoderOptionError("coding", "must be 'arithmetic' or 'dct'",
+                                     repr(self.coding))
         if not _is_int(self.fap_quant) or not 1 <= self.fap_quant <= FAP_QUANT_MAX:
-            raise EncoderError(f"fap_quant must be an integer 1..{FAP_QUANT_MAX}, "
-                               f"not {self.fap_quant!r}")
+            raise EncoderOptionError("fap_quant", f"must be an integer 1..{FAP_QUANT_MAX}",
+                                     repr(self.fap_quant))
         if not _is_int(self.intra_period) or self.intra_period < 0:
-            raise EncoderError(f"intra_period must be an integer >= 0, not "
-                               f"{self.intra_period!r}")
+            raise EncoderOptionError("intra_period", "must be an integer >= 0",
+                                     repr(self.intra_period))
         n_temporal = 2 if self.temporal else 1
         if (not _is_int(self.segment_frames) or self.segment_frames < 2
                 or self.segment_frames % n_temporal or self.segment_frames > 0xFFFF):
-            raise EncoderError(f"segment_frames must be an even number from 2 to 65534, "
-                               f"not {self.segment_frames}")
+            raise EncoderOptionError("segment_frames", "must be an even number from 2 to "
+                                     "65534" if self.temporal else "must be 2 to 65535",
+                                     repr(self.segment_frames))
 
     @property
     def q(self) -> int:
