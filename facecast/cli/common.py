@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import re
 import sys
 from functools import cache
 from pathlib import Path
@@ -16,7 +15,6 @@ from facecast.player.formats import PLAYER_FORMATS
 __all__ = ["aqos_path_for", "check_outputs", "face_with_tables", "note", "parse_size",
            "read_animation", "registry", "resampled", "say"]
 
-_SIZE = re.compile(r"\s*(\d+)\s*[xX]\s*(\d+)\s*")
 
 
 def say(*lines: str) -> None:
@@ -59,15 +57,9 @@ def aqos_path_for(stream: Path) -> Path:
 
 def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
     """WIDTHxHEIGHT, such as 640x480, as (width, height); errors name ``option``."""
-    from facecast.player.size import MAX_SIDE
+    from facecast.player.size import parse_size as parse_picture_size
 
-    m = _SIZE.fullmatch(text or "")
-    if not m:
-        raise FacecastError(f"{option} {text!r}: expected WIDTHxHEIGHT, such as 640x480")
-    width, height = int(m.group(1)), int(m.group(2))
-    if not (1 <= width <= MAX_SIDE and 1 <= height <= MAX_SIDE):
-        raise FacecastError(f"{option} {text!r}: width and height must be 1..{MAX_SIDE}")
-    return width, height
+    return parse_picture_size(text, option)
 
 
 def read_animation(path: str | os.PathLike, reader: str | None = None):

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import argparse
 
-from facecast.cli.common import face_with_tables, read_animation, say
+from facecast.cli.common import face_with_tables, parse_size, read_animation, say
 from facecast.errors import FacecastError
 from facecast.player.camera import VIEWS
-from facecast.player.size import DEFAULT_SIZE, parse_size
+from facecast.player.size import DEFAULT_SIZE
 
 __all__ = ["register", "run"]
 
