@@ -65,7 +65,8 @@ def playback_fps(browser: str, svg_text: str, size: tuple[int, int], seconds: fl
         "((svg.getCurrentTime()-s0)*1000/(t-t0)).toFixed(3));}"
         "window.addEventListener('load',()=>setTimeout(()=>requestAnimationFrame(tick),1000));"
         "</script></body></html>")
-    with tempfile.TemporaryDirectory() as tmp:
+    # Chromium's helper processes may still write to the profile as it closes
+    with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as tmp:
         page = Path(tmp) / "play.html"
         page.write_text(page_text, encoding="utf-8")
         args = [browser, "--headless", "--disable-gpu", "--no-sandbox", "--hide-scrollbars",
