@@ -15,13 +15,24 @@ from facecast.animation.influence import edge_graph
 from facecast.codec.face_xml import read_face, write_face
 from facecast.codec.fap_text import read_fap
 from facecast.model.default_face import default_face
-from facecast.model.face_model import FaceDefMesh, FaceDefTable, FaceModel
+from facecast.model.face_model import (
+    FaceDefMesh,
+    FaceDefTable,
+    FaceModel,
+    FeaturePointBinding,
+    Mesh,
+)
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4 import FAPS, fap
 from facecast.mpeg4.interpolation import LEFT_RIGHT_PAIRS
+from tests.foreign_face import build_foreign_face
 from tests.meshcheck import mirror_pairs
 
 EYELIDS = (19, 20, 21, 22)
+#: The upper eyelid FAPs, their lid's points (the one the FAP names and the outer one that
+#: closes with it) and the brow points of the same side.
+UPPER_LIDS = {19: (("3.1", "3.13"), ("4.1", "4.3", "4.5")),
+              20: (("3.2", "3.14"), ("4.2", "4.4", "4.6"))}
 
 
 @pytest.fixture(scope="module")
@@ -34,6 +45,24 @@ def face() -> FaceModel:
 @pytest.fixture(scope="module")
 def deformer(face) -> Deformer:
     return Deformer(face)
+
+
+@pytest.fixture(scope="module")
+def fine() -> FaceModel:
+    """The default face at 100k triangles, with its automatic tables."""
+    animated, _ = build_fat(default_face(triangles=100_000))
+    return animated
+
+
+@pytest.fixture(scope="module")
+def foreign() -> FaceModel:
+    """The face of tests/foreign_face.py (made without facecast), with its automatic tables."""
+    made = build_foreign_face()
+    meshes = [Mesh("skin", made.skin_vertices, made.skin_faces),
+              *(Mesh(name, v, f) for name, (v, f) in made.eyes.items())]
+    points = {fp: FeaturePointBinding(mesh, vertex) for fp, (mesh, vertex) in made.points.items()}
+    animated, _ = build_fat(FaceModel(meshes, points))
+    return animated
 
 
 def _one(number: int, value: float) -> np.ndarray:
@@ -149,6 +178,73 @@ def test_eyelids_slide_over_the_eyeball(face, deformer, number, lid, other, eye)
     # the whole lid closes: the outer point travels as far as the inner one
     outer = sources[1]
     assert abs(half[outer, 1] - skin[outer, 1]) > 0.8 * abs(half[row, 1] - skin[row, 1])
+
+
+def _brow_drag(face: FaceModel, number: int) -> tuple[float, int]:
+    """How far the skin near the brow moves when the upper lid of FAP ``number`` closes fully
+    (1024 IRISD units: the lid meets the lower one), as a share of the lid feature point's
+    travel, and how many vertices were looked at. "Near the brow": within a quarter of the
+    brow-to-lid distance of a brow point of the lid's side, that distance being the straight
+    line from the brow point to the nearer of the lid's two points (3.1 and 3.13 for the left
+    lid, 3.2 and 3.14 for the right one)."""
+    d = Deformer(face)
+    skin = face.meshes["skin"].vertices
+    moved = _skin(d, d.deform(_one(number, 1024.0)))
+    travel = np.linalg.norm(moved - skin, axis=1)
+    lids, brows = UPPER_LIDS[number]
+    lid_travel = travel[face.feature_points[lids[0]].vertex]
+    worst, looked = 0.0, 0
+    for brow in brows:
+        at = face.feature_point_position(brow)
+        to_lid = min(np.linalg.norm(at - face.feature_point_position(lid)) for lid in lids)
+        near = np.linalg.norm(skin - at, axis=1) < 0.25 * to_lid
+        worst = max(worst, float(travel[near].max()) / lid_travel)
+        looked += int(near.sum())
+    return worst, looked
+
+
+@pytest.mark.parametrize("number", sorted(UPPER_LIDS))
+@pytest.mark.parametrize("which", ["default 10k", "default 100k", "foreign"])
+def test_a_blink_leaves_the_brows_still(face, fine, foreign, number, which):
+    """A closing eyelid used to drag the skin at the brows along (its weights, raised to close
+    the whole lid, leaked up to them): up to 88 % of the lid's travel at 10k triangles, 102 %
+    at 100k, 119 % on the foreign face."""
+    model = {"default 10k": face, "default 100k": fine, "foreign": foreign}[which]
+    worst, looked = _brow_drag(model, number)
+    assert looked >= 3
+    assert worst < 0.10, f"the brows move {worst:.0%} of the lid's travel"
+
+
+@pytest.mark.parametrize("which", ["default 10k", "default 100k"])
+def test_the_brows_look_the_same_at_full_blink(face, fine, which):
+    """Picture test: a close-up of the left brow, rendered open and at full blink by the 3D
+    player, differs little in the discs of the brow check above (the brow's own pixels; their
+    shading may change a little with the stretched skin below them). Before, the blink folded
+    the brow into V shapes: 27 levels of 255 on average at 10k triangles, 12 at 100k."""
+    from facecast.player.camera import Camera
+    from facecast.player.render3d import Renderer
+
+    model = {"default 10k": face, "default 100k": fine}[which]
+    lids, brows = UPPER_LIDS[19]
+    at = np.array([model.feature_point_position(fp) for fp in (*brows, lids[0])])
+    centre, distance, size = at.mean(axis=0), 0.4, (320, 240)
+    camera = Camera(centre + [0.0, 0.0, distance], centre, fov_y_deg=6.0,
+                    width=size[0], height=size[1])
+    renderer = Renderer(model, *size, camera)
+    d = Deformer(model)
+    still, blink = (renderer.render(d.deform(_one(19, value))).astype(int)
+                    for value in (0.0, 1024.0))
+    xy, _ = renderer.camera.project(at[:3])
+    per_metre = renderer.camera.focal / distance
+    yy, xx = np.mgrid[0:size[1], 0:size[0]] + 0.5
+    disc = np.zeros(yy.shape, dtype=bool)
+    for (x, y), brow in zip(xy, brows, strict=True):
+        to_lid = min(np.linalg.norm(model.feature_point_position(brow)
+                                    - model.feature_point_position(lid)) for lid in lids)
+        disc |= np.hypot(xx - x, yy - y) < 0.25 * to_lid * per_metre
+    change = np.abs(blink - still).max(axis=2)[disc]
+    assert disc.sum() > 1000
+    assert change.mean() < 3.0, f"the brow's pixels change by {change.mean():.1f} on average"
 
 
 def test_jaw_opens_the_mouth_and_keeps_the_upper_face_still(face, deformer):

@@ -12,9 +12,11 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from facecast.animation.influence import (
     Influence,
+    distance_to_set,
     edge_graph,
     influence,
     smooth_weights,
@@ -29,6 +31,7 @@ from facecast.model.face_model import (
 )
 from facecast.mpeg4.faps import FAPS, Fap
 from facecast.mpeg4.fapu import AU_RADIANS, Fapu
+from facecast.mpeg4.feature_points import feature_point, group_points
 
 #: The jaw FAPs (open, thrust, shift) move the whole lower jaw, not just feature point 2.1.
 JAW_FAPS: tuple[int, ...] = (3, 14, 15)
@@ -51,6 +54,15 @@ EYELID_FAPS: dict[int, str] = {19: "3.5", 20: "3.6", 21: "3.5", 22: "3.6"}
 #: anchors: the lower lid is short, and its outer point's region reaches down the cheek,
 #: which would turn about the eyeball too.
 EYELID_OUTER: dict[int, str] = {19: "3.13", 20: "3.14"}
+#: Each eyelid's margin, the line its sheet closes with: a corner, the FAP's point, a corner.
+EYELID_MARGINS: dict[int, tuple[str, ...]] = {19: ("3.11", "3.1", "3.7"),
+                                              20: ("3.8", "3.2", "3.12"),
+                                              21: ("3.11", "3.3", "3.7"),
+                                              22: ("3.8", "3.4", "3.12")}
+#: A lid never moves its brow: at the share t = d_margin / (d_margin + d_brow) of the way from
+#: its margin to the brow line of its side (surface distances), its sheet starts to fade, and
+#: at the second share it has faded out (a half cosine between).
+EYELID_BROW_FADE = (0.2, 0.5)
 #: FAP values (in IRISD units) where the eyelid arc is sampled.
 EYELID_BORDERS = np.array([-1024.0, -512.0, -256.0, 0.0, 128.0, 256.0, 384.0, 512.0, 640.0,
                            768.0, 896.0, 1024.0, 1280.0])
@@ -136,6 +148,7 @@ class _Builder:
         self.units = units.as_dict()
         self.fp_mesh = {fp: b.mesh for fp, b in face.feature_points.items()}
         self.skin = self._skin_name()
+        self._graphs: dict[str, sp.csr_matrix] = {}
         self._distances: dict[str, tuple[list[str], np.ndarray, np.ndarray]] = {}
         self._influences: dict[tuple[str, str], Influence] = {}
         self._spheres: dict[str, tuple[np.ndarray, float]] = {}
@@ -174,6 +187,12 @@ class _Builder:
         return self._spheres[mesh]
 
     # -------------------------------------------------------------- influence sets
+    def _graph(self, mesh: str) -> sp.csr_matrix:
+        if mesh not in self._graphs:
+            m = self.face.meshes[mesh]
+            self._graphs[mesh] = edge_graph(m.vertices, m.faces)
+        return self._graphs[mesh]
+
     def _distance_field(self, mesh: str) -> tuple[list[str], np.ndarray, np.ndarray]:
         if mesh not in self._distances:
             m = self.face.meshes[mesh]
@@ -182,8 +201,7 @@ class _Builder:
             fps = [fp for fp, b in self.face.feature_points.items()
                    if b.mesh == mesh and used[b.vertex]]
             verts = np.array([self.face.feature_points[fp].vertex for fp in fps], dtype=np.int64)
-            graph = edge_graph(m.vertices, m.faces)
-            self._distances[mesh] = (fps, *surface_distances(graph, verts))
+            self._distances[mesh] = (fps, *surface_distances(self._graph(mesh), verts))
         return self._distances[mesh]
 
     def influence(self, mesh: str, axis: str) -> Influence:
@@ -274,12 +292,15 @@ class _Builder:
         fp = f.feature_points[0]
         eye = self.eye_mesh(EYELID_FAPS[f.number])
         # The lid moves as one sheet over the eye: its weights are raised (1 - (1 - w)^3
-        # keeps 0 at the eye corners and 1 at the feature point) so the whole border closes.
+        # keeps 0 at the eye corners and 1 at the feature point) so the whole border closes;
+        # raised, the small weights that reach the brow would drag it, so the sheet fades out
+        # half-way from the margin to the brow line.
         w = self.weights(mesh, "y", {fp: 1.0})
         outer = EYELID_OUTER.get(f.number)
         if outer is not None and self.fp_mesh.get(outer) == mesh:
             w = np.maximum(w, self.weights(mesh, "y", {outer: 1.0}))
         w = 1.0 - (1.0 - np.clip(w, 0.0, 1.0)) ** 3
+        w *= self._below_brows(f.number, mesh)
         idx = np.flatnonzero(w > 0)
         borders = EYELID_BORDERS
         start = self.face.feature_point_position(fp)
@@ -311,6 +332,37 @@ class _Builder:
         rates = np.diff(path, axis=0) / np.diff(borders)[:, None, None]
         disp = np.transpose(rates, (1, 0, 2))
         return FaceDefTable(f.number, meshes=[FaceDefMesh(mesh, borders, idx, disp)])
+
+    def _below_brows(self, number: int, mesh: str) -> np.ndarray:
+        """Per-vertex factor that ends an eyelid's sheet before the brow of its side: 1 near
+        the lid's margin, 0 near the brow line (see EYELID_BROW_FADE)."""
+        margin = [fp for fp in EYELID_MARGINS[number] if self.fp_mesh.get(fp) == mesh]
+        side = feature_point(EYELID_MARGINS[number][1]).side
+        brows = [p.id for p in group_points(4)
+                 if p.side == side and self.fp_mesh.get(p.id) == mesh]
+        d_brow = self._line_distance(mesh, brows)
+        d_lid = self._line_distance(mesh, margin)
+        with np.errstate(invalid="ignore"):
+            t = d_lid / (d_lid + d_brow)
+        t = np.where(np.isnan(t), 1.0, t)  # reached from neither: not the lid's
+        lo, hi = EYELID_BROW_FADE
+        u = np.clip((t - lo) / (hi - lo), 0.0, 1.0)
+        return 0.5 * (1.0 + np.cos(np.pi * u))
+
+    def _line_distance(self, mesh: str, points: list[str]) -> np.ndarray:
+        """Surface distance from every vertex to the line through feature points (the
+        shortest paths joining them in order); inf everywhere without points."""
+        fps, _, pred = self._distance_field(mesh)
+        points = [fp for fp in points if fp in fps]
+        if not points:
+            return np.full(self.face.meshes[mesh].n_vertices, np.inf)
+        line = [self.face.feature_points[points[0]].vertex]
+        for a, b in zip(points, points[1:], strict=False):
+            tree, here = pred[fps.index(a)], self.face.feature_points[b].vertex
+            while here >= 0:  # back along a's shortest-path tree, from b to a
+                line.append(int(here))
+                here = tree[here]
+        return distance_to_set(self._graph(mesh), np.unique(line))
 
     def _eyeball_rotation(self, f: Fap) -> FaceDefTable:
         eye = self.eye_mesh(EYEBALL_ROTATIONS[f.number])

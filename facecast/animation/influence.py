@@ -61,6 +61,14 @@ def surface_distances(graph: sp.csr_matrix, sources: np.ndarray
                     return_predecessors=True)
 
 
+def distance_to_set(graph: sp.csr_matrix, sources: np.ndarray) -> np.ndarray:
+    """Shortest-path distance along edges from every vertex to the nearest source vertex."""
+    if len(sources) == 0:
+        return np.full(graph.shape[0], np.inf)
+    return dijkstra(graph, directed=False, indices=np.asarray(sources, dtype=np.int64),
+                    min_only=True)
+
+
 @dataclass(frozen=True)
 class Influence:
     """Weights of candidate feature points on the vertices of one mesh (n x candidates)."""
