@@ -12,7 +12,7 @@ import pytest
 from facecast.animation.engine import Deformer
 from facecast.animation.fat import build_fat
 from facecast.cli.render import register as add_render_parser
-from facecast.errors import FacecastError
+from facecast.errors import FacecastError, OptionError
 from facecast.model.default_face import default_face
 from facecast.player import raster
 from facecast.player.camera import Camera, frontal, three_quarter
@@ -484,13 +484,17 @@ def test_write_video_reads_back(face, tmp_path):
 
 
 def test_write_video_odd_size_and_errors(face, tmp_path):
+    import av
+
     frames = _frames(face, 3, (33, 21))
-    path = tmp_path / "odd.mp4"
-    write_video(frames, path, 25)
-    cap = cv2.VideoCapture(str(path))
-    ok, frame = cap.read()
-    assert ok and frame.shape == (22, 34, 3)
-    cap.release()
+    with pytest.raises(OptionError, match="33x21: H.264 video needs an even width and height"):
+        write_video(frames, tmp_path / "odd.mp4", 25)  # refused, never padded behind one's back
+    path = tmp_path / "odd.webm"
+    write_video(frames, path, 25)  # VP9 writes any size: exactly the frames' size
+    with av.open(str(path)) as video:
+        decoded = [f.to_ndarray(format="rgb24") for f in video.decode(video=0)]
+    assert len(decoded) == 3 and decoded[0].shape == (21, 33, 3)
+    frames = _frames(face, 3)
 
     def broken():
         yield frames[0]
@@ -508,7 +512,7 @@ def test_write_video_odd_size_and_errors(face, tmp_path):
         write_video(frames, tmp_path / "out.avi", 25)
     with pytest.raises(FacecastError):
         write_video(frames, target, 0)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["odd.mp4"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["odd.webm"]
 
 
 def test_write_png_frames_atomically(face, tmp_path):

@@ -93,7 +93,7 @@ def _demo_players(out: Path, face, anim) -> None:
     frames = list(render_animation(face, anim, 640, 480, "frontal"))
     for name in ("demo.mp4", "demo.webm"):
         write_video(frames, out / name, anim.fps)
-    say(f"wrote {out / 'demo.mp4'} and demo.webm  (3D, software renderer: "
+    say(f"wrote {out / 'demo.mp4'} (H.264) and demo.webm (VP9)  (3D, software renderer: "
         f"{len(frames)} frames, 640x480)")
     face2d = build_face2d(face, 640, 480)
     write_face2d(face2d, out / "face-2d.xml")
@@ -101,7 +101,7 @@ def _demo_players(out: Path, face, anim) -> None:
     for name in ("demo-2d.mp4", "demo-2d.webm"):
         write_video(frames, out / name, anim.fps)
     say(f"wrote {out / 'face-2d.xml'} (the 2D face, with its portrait layers) and "
-        f"demo-2d.mp4, demo-2d.webm  (warped 2D: {len(frames)} frames)")
+        f"demo-2d.mp4 (H.264), demo-2d.webm (VP9)  (warped 2D: {len(frames)} frames)")
     del frames
     small, _ = build_fat(default_face(triangles=500))
     svg = animated_svg(small, anim, (480, 360))
@@ -127,11 +127,16 @@ a { color: #9cf; }
 <h1>facecast demo</h1>
 <p>The same 5-second animation (<code>demo.fap</code>) on the built-in face, four ways.</p>
 <div class="row">
-<figure><video src="demo.webm" autoplay loop muted playsinline></video>
-<figcaption>3D, facecast's software renderer (<a href="demo.mp4">MP4</a>)</figcaption></figure>
-<figure><video src="demo-2d.webm" autoplay loop muted playsinline></video>
-<figcaption>Warped 2D portrait for weak devices (<a href="demo-2d.mp4">MP4</a>,
-<a href="face-2d.xml">2D face</a>)</figcaption></figure>
+<figure><video autoplay loop muted playsinline>
+<source src="demo.mp4" type="video/mp4">
+<source src="demo.webm" type="video/webm"></video>
+<figcaption>3D, facecast's software renderer (<a href="demo.mp4">H.264 MP4</a>,
+<a href="demo.webm">VP9 WebM</a>)</figcaption></figure>
+<figure><video autoplay loop muted playsinline>
+<source src="demo-2d.mp4" type="video/mp4">
+<source src="demo-2d.webm" type="video/webm"></video>
+<figcaption>Warped 2D portrait for weak devices (<a href="demo-2d.mp4">H.264 MP4</a>,
+<a href="demo-2d.webm">VP9 WebM</a>, <a href="face-2d.xml">2D face</a>)</figcaption></figure>
 <figure><object data="demo.svg" type="image/svg+xml"></object>
 <figcaption>Animated SVG, about 500 triangles, flat-shaded per frame
 (<a href="demo.svg">SVG</a>)</figcaption></figure>

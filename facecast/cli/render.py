@@ -15,9 +15,16 @@ from facecast.cli.common import (
     resampled,
     say,
 )
-from facecast.errors import FacecastError
+from facecast.errors import FacecastError, OptionError
 from facecast.player.size import DEFAULT_SIZE
-from facecast.player.video import VIDEO_SUFFIXES, write_png_frames, write_video
+from facecast.player.video import (
+    CODECS,
+    VIDEO_SUFFIXES,
+    VideoSettings,
+    video_settings,
+    write_png_frames,
+    write_video,
+)
 
 __all__ = ["output_kind", "register", "run"]
 
@@ -57,31 +64,64 @@ def _face2d(path: str | os.PathLike, width: int, height: int):
                         height or DEFAULT_SIZE[1])
 
 
-def _write(frames, output, kind: str, fps: float) -> int:
-    """Write the frames as a video or PNG frames; returns their number."""
-    if kind == "video":
-        return write_video(frames, output, fps)
+def _crf(value: str | None) -> int | None:
+    """The --crf value as an integer (None when not given)."""
+    if value is None:
+        return None
+    try:
+        return int(value)
+    except ValueError:
+        raise OptionError("crf", "give a whole number (lower is better quality)",
+                          value) from None
+
+
+def _output(args: argparse.Namespace, width: int, height: int) -> VideoSettings | None:
+    """A video output's settings (None for PNG frames), every option checked before any
+    rendering."""
+    kind = output_kind(args.output)
+    codec, crf = getattr(args, "codec", None), _crf(getattr(args, "crf", None))
+    if kind == "png":
+        for name, value in (("codec", codec), ("crf", crf)):
+            if value is not None:
+                raise OptionError(name, "applies to a video file (.mp4, .webm), not to a "
+                                  "folder of PNG frames", str(value))
+        return None
+    settings = video_settings(args.output, codec, crf)
+    settings.check_size(width, height)
+    return settings
+
+
+def _write(frames, output, settings: VideoSettings | None, fps: float) -> int:
+    """Write the frames as a video (settings given) or PNG frames; returns their number."""
+    if settings is not None:
+        return write_video(frames, output, fps, settings.codec.name, settings.crf)
     return write_png_frames(frames, output)
+
+
+def _what(settings: VideoSettings | None) -> str:
+    """'PNG frames', or the video's codec and quality."""
+    return "PNG frames" if settings is None else f"{settings.describe()}"
 
 
 def _run_2d(args: argparse.Namespace) -> int:
     from facecast.player.warp2d import render_animation
 
     width, height = parse_size(getattr(args, "size", None) or "640x480")
-    kind = output_kind(args.output)
+    settings = _output(args, width, height)
     seq = _animation(args)
     face2d = _face2d(args.face, width, height)
-    count = _write(render_animation(face2d, seq, width, height), args.output, kind, seq.fps)
-    what = "video" if kind == "video" else "PNG frames"
-    say(f"wrote {args.output}  ({what}: {count} frames, {width}x{height}, {seq.fps:g} fps, "
-        "2D warped portrait)")
+    count = _write(render_animation(face2d, seq, width, height), args.output, settings,
+                   seq.fps)
+    say(f"wrote {args.output}  ({_what(settings)}: {count} frames, {width}x{height}, "
+        f"{seq.fps:g} fps, 2D warped portrait)")
     return 0
 
 
 def run(args: argparse.Namespace) -> int:
     """Render an animation (.fap or .fba) on a face definition to an MP4 video or PNG frames.
 
-    args: animation, face, output, size ('640x480'), fps (None: the animation's), view, mode.
+    args: animation, face, output, size ('640x480'), fps (None: the animation's), view, mode,
+    codec and crf (None: the container's default codec at its default quality).
     """
     if getattr(args, "mode", "3d") == "2d":
         return _run_2d(args)
@@ -89,13 +129,13 @@ def run(args: argparse.Namespace) -> int:
 
     width, height = parse_size(getattr(args, "size", None) or "640x480")
     view = getattr(args, "view", None) or "frontal"
-    kind = output_kind(args.output)
+    settings = _output(args, width, height)
     seq = _animation(args)
     face = face_with_tables(args.face)
-    count = _write(render_animation(face, seq, width, height, view), args.output, kind, seq.fps)
-    what = "video" if kind == "video" else "PNG frames"
-    say(f"wrote {args.output}  ({what}: {count} frames, {width}x{height}, {seq.fps:g} fps, "
-        f"{view} view)")
+    count = _write(render_animation(face, seq, width, height, view), args.output, settings,
+                   seq.fps)
+    say(f"wrote {args.output}  ({_what(settings)}: {count} frames, {width}x{height}, "
+        f"{seq.fps:g} fps, {view} view)")
     return 0
 
 
@@ -103,12 +143,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``render`` subcommand."""
     p = sub.add_parser("render", help="render an animation on a face to MP4 or PNG frames",
                        description="Render a .fap or .fba animation on a face definition "
-                       "offscreen (software renderer, no GPU) to an MP4 video or a folder "
-                       "of PNG frames.")
+                       "offscreen (software renderer, no GPU) to a video (H.264 MP4 or VP9 "
+                       "WebM, which browsers play) or a folder of PNG frames (any size). "
+                       "H.264 needs an even width and height; VP9, VP8 and MPEG-4 Part 2 "
+                       "write any size.")
     p.add_argument("animation", metavar="ANIM", help="a .fap or .fba animation")
     p.add_argument("--face", required=True, metavar="FACE.xml", help="face definition")
     p.add_argument("-o", "--output", required=True, metavar="OUT.mp4|DIR",
-                   help="an .mp4 file, or a folder for frame_00000.png ...")
+                   help="an .mp4 (.m4v, .mov) or .webm file, or a folder for "
+                   "frame_00000.png ...")
     p.add_argument("--size", default="640x480", metavar="WxH",
                    help="picture size (default 640x480)")
     p.add_argument("--fps", type=float, metavar="N",
@@ -119,4 +162,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mode", choices=("3d", "2d"), default="3d",
                    help="3d: the software renderer; 2d: the warped portrait for weak devices "
                    "(FACE may also be a 2D face file from facecast face2d)")
+    p.add_argument("--codec", metavar="NAME",
+                   help="video codec: h264 (default) or mpeg4 for .mp4, vp9 (default) or vp8 "
+                   "for .webm")
+    p.add_argument("--crf", metavar="N",
+                   help="video quality, lower is better and bigger: "
+                   + "; ".join(f"{c.name} {c.crf_range[0]}-{c.crf_range[1]} (default "
+                               f"{c.default_crf})" for c in CODECS.values())
+                   + " (for mpeg4, its fixed quantiser)")
     p.set_defaults(func=run)

@@ -1,31 +1,181 @@
-"""Rendered frames to files: an MP4 (or WebM) video (OpenCV's VideoWriter) or a folder of PNG
-frames, both written atomically.
+"""Rendered frames to files: a video (H.264 MP4, VP9 or VP8 WebM, through PyAV, FFmpeg's
+Python binding) or a folder of PNG frames, both written atomically.
 
 Frames are (h, w, 3) uint8 RGB arrays, all of one size, as Renderer.render returns them.
-OpenCV is imported on first use, so importing this module is cheap.
+PyAV and OpenCV are imported on first use, so importing this module is cheap.
+
+The codecs (CODECS): .mp4 (.m4v, .mov) holds H.264 (default; what every browser plays) or
+MPEG-4 Part 2; .webm holds VP9 (default) or VP8. Colour is 4:2:0 (yuv420p, what browsers
+decode), so H.264 needs an even width and height: an odd size is refused (its chroma planes
+and its cropping work in whole pairs of pixels), never padded or cropped behind the caller's
+back; VP9, VP8 and MPEG-4 Part 2 write any size exactly. The audio track (speech) waits for
+the synthesis stage: the writer takes no audio yet.
 """
 
 from __future__ import annotations
 
 import contextlib
+import difflib
 import os
 import re
 import shutil
 import tempfile
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 
-from facecast.errors import FacecastError, OutputError
+from facecast.errors import FacecastError, OptionError, OutputError
 from facecast.fileio import write_bytes_atomic
 
-#: Codecs tried in turn for an .mp4 file; the first whose output reads back is used.
-FOURCCS = ("mp4v", "avc1")
-#: For a .webm file (VP8, which browsers play; OpenCV's wheels write no H.264).
-WEBM_FOURCCS = ("VP80", "VP90")
-VIDEO_SUFFIXES = (".mp4", ".m4v", ".mov", ".webm")
+
+@dataclass(frozen=True)
+class VideoCodec:
+    """A video codec facecast writes: its name, FFmpeg encoder, containers and quality scale.
+
+    ``crf_range`` and ``default_crf`` are the quality scale (lower is better and bigger):
+    the constant rate factor of x264 and libvpx, and for MPEG-4 Part 2 (which has none) its
+    fixed quantiser.
+    """
+
+    name: str
+    title: str
+    encoder: str
+    containers: tuple[str, ...]
+    crf_range: tuple[int, int]
+    default_crf: int
+    even_size: bool = False
+    options: dict[str, str] = field(default_factory=dict)
+
+    def quality_options(self, crf: int) -> dict[str, str]:
+        """The encoder options that set quality ``crf`` (plus the codec's fixed ones)."""
+        if self.name == "mpeg4":
+            return {**self.options, "qmin": str(crf), "qmax": str(crf)}
+        return {**self.options, "crf": str(crf)}
+
+
+#: The codecs, by name; the first for a container is its default.
+CODECS: dict[str, VideoCodec] = {c.name: c for c in (
+    VideoCodec("h264", "H.264", "libx264", ("mp4", "mov"), (0, 51), 23, even_size=True,
+               options={"preset": "medium"}),
+    VideoCodec("mpeg4", "MPEG-4 Part 2", "mpeg4", ("mp4", "mov"), (1, 31), 4),
+    # constant quality (no bitrate target); 'good' at speed 4 with row threading
+    VideoCodec("vp9", "VP9", "libvpx-vp9", ("webm",), (0, 63), 32,
+               options={"b": "0", "deadline": "good", "cpu-used": "4", "row-mt": "1"}),
+    # VP8's constrained quality, its bitrate cap set out of the way
+    VideoCodec("vp8", "VP8", "libvpx", ("webm",), (4, 63), 10,
+               options={"b": "20M", "deadline": "good", "cpu-used": "4"}),
+)}
+#: The container (FFmpeg muxer) of each video file suffix.
+CONTAINERS = {".mp4": "mp4", ".m4v": "mp4", ".mov": "mov", ".webm": "webm"}
+VIDEO_SUFFIXES = tuple(CONTAINERS)
 _FRAME_NAME = re.compile(r"frame_(\d{5,})\.png\Z")
+#: Colour as written: 4:2:0, BT.601 matrix (swscale's RGB conversion), limited range, sRGB.
+_PIX_FMT = "yuv420p"
+_COLOUR = {"colorspace": 6, "color_range": 1, "color_primaries": 1, "color_trc": 13}
+
+
+def _codecs_for(container: str) -> list[str]:
+    return [name for name, c in CODECS.items() if container in c.containers]
+
+
+@dataclass(frozen=True)
+class VideoSettings:
+    """How a video file is written: its container (FFmpeg muxer), codec and quality."""
+
+    container: str
+    codec: VideoCodec
+    crf: int
+
+    def check_size(self, width: int, height: int) -> None:
+        """Raise OptionError('size') when the codec cannot write a width x height picture."""
+        if self.codec.even_size and (width % 2 or height % 2):
+            even = f"{width - width % 2}x{height - height % 2}"
+            raise OptionError(
+                "size", f"{self.codec.title} video needs an even width and height (its 4:2:0 "
+                f"colour works in pairs of pixels): use {even} or "
+                f"{width + width % 2}x{height + height % 2}, a .webm file (VP9 writes any "
+                "size), or a folder for PNG frames", f"{width}x{height}")
+
+    def describe(self) -> str:
+        """'H.264 video, crf 23' and the like."""
+        scale = "quantiser" if self.codec.name == "mpeg4" else "crf"
+        return f"{self.codec.title} video, {scale} {self.crf}"
+
+
+def video_settings(path: str | os.PathLike, codec: str | None = None,
+                   crf: int | None = None) -> VideoSettings:
+    """The settings for a video file: its container from the suffix, the codec (default
+    H.264 for .mp4, VP9 for .webm) and quality checked; OptionError('codec'/'crf') if not."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in CONTAINERS:
+        raise FacecastError(f"{path}: a video file must end in {', '.join(VIDEO_SUFFIXES)}")
+    container = CONTAINERS[suffix]
+    names = _codecs_for(container)
+    if codec is None:
+        chosen = CODECS[names[0]]
+    elif codec.lower() in names:
+        chosen = CODECS[codec.lower()]
+    else:
+        if codec.lower() in CODECS:
+            reason = f"a {suffix} file holds {' or '.join(names)}"
+        else:
+            close = difflib.get_close_matches(codec.lower(), list(CODECS), n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            reason = f"unknown video codec; {hint}a {suffix} file holds {' or '.join(names)}"
+        raise OptionError("codec", reason, codec)
+    if crf is None:
+        crf = chosen.default_crf
+    lo, hi = chosen.crf_range
+    if isinstance(crf, bool) or not isinstance(crf, int | np.integer) or not lo <= crf <= hi:
+        scale = "quantiser" if chosen.name == "mpeg4" else "quality"
+        raise OptionError("crf", f"{chosen.title} takes a {scale} from {lo} (best, biggest) "
+                          f"to {hi} (smallest)", str(crf))
+    return VideoSettings(container, chosen, int(crf))
+
+
+@dataclass(frozen=True)
+class VideoProbe:
+    """What a video file holds, read back by decoding it."""
+
+    codec: str
+    pix_fmt: str
+    width: int
+    height: int
+    frames: int
+    fps: float
+
+
+def probe_video(path: str | os.PathLike) -> VideoProbe:
+    """Decode a video file's first video stream: codec, pixel format, size, frame count."""
+    import av
+
+    try:
+        with av.open(str(path)) as container:
+            if not container.streams.video:
+                raise FacecastError(f"{path}: holds no video stream")
+            stream = container.streams.video[0]
+            count = sum(1 for _ in container.decode(stream))
+            ctx = stream.codec_context
+            rate = stream.average_rate or stream.guessed_rate or 0
+            return VideoProbe(ctx.name, ctx.pix_fmt or "", ctx.width, ctx.height, count,
+                              float(rate))
+    except av.FFmpegError as exc:
+        raise FacecastError(f"{path}: cannot decode the video: {exc}") from None
+
+
+def read_video_frames(path: str | os.PathLike) -> Iterator[np.ndarray]:
+    """The decoded frames of a video file's first video stream, as (h, w, 3) uint8 RGB."""
+    import av
+
+    try:
+        with av.open(str(path)) as container:
+            for frame in container.decode(video=0):
+                yield frame.to_ndarray(format="rgb24")
+    except av.FFmpegError as exc:
+        raise FacecastError(f"{path}: cannot decode the video: {exc}") from None
 
 
 def _frames(frames: Iterable[np.ndarray]) -> Iterator[np.ndarray]:
@@ -65,106 +215,75 @@ def _new_mode(folder: bool = False) -> int:
     return (0o777 if folder else 0o666) & ~_umask()
 
 
-def _even(frame: np.ndarray) -> np.ndarray:
-    """The frame padded (edge pixels repeated) to even width and height, as MPEG-4 needs."""
-    h, w = frame.shape[:2]
-    if h % 2 == 0 and w % 2 == 0:
-        return frame
-    return np.pad(frame, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
+def _encode(tmp: Path, frames: Iterator[np.ndarray], fps: float,
+            settings: VideoSettings) -> tuple[int, tuple[int, int] | None]:
+    """Encode the frames into ``tmp``; returns their number and size."""
+    import av
+
+    rate = Fraction(fps).limit_denominator(1001)
+    options = {"movflags": "+faststart"} if settings.container in ("mp4", "mov") else {}
+    count, size = 0, None
+    with av.open(str(tmp), "w", format=settings.container, options=options) as out:
+        stream = None
+        for frame in frames:
+            if stream is None:
+                size = (frame.shape[1], frame.shape[0])
+                settings.check_size(*size)
+                stream = out.add_stream(settings.codec.encoder, rate=rate)
+                stream.width, stream.height = size
+                stream.pix_fmt = _PIX_FMT
+                for name, value in _COLOUR.items():
+                    setattr(stream.codec_context, name, value)
+                stream.options = settings.codec.quality_options(settings.crf)
+            picture = av.VideoFrame.from_ndarray(np.ascontiguousarray(frame), format="rgb24")
+            picture.pts = count
+            out.mux(stream.encode(picture))
+            count += 1
+        if stream is not None:
+            out.mux(stream.encode(None))
+    return count, size
 
 
-@contextlib.contextmanager
-def _quiet_stderr():
-    """Silence the C library's standard error (OpenCV and FFmpeg print there directly)."""
-    try:
-        saved = os.dup(2)
-    except OSError:
-        yield
-        return
-    try:
-        with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), 2)
-        yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
+def write_video(frames: Iterable[np.ndarray], path: str | os.PathLike, fps: float,
+                codec: str | None = None, crf: int | None = None) -> int:
+    """Write RGB frames as a video: H.264 (or MPEG-4 Part 2) in .mp4/.m4v/.mov, VP9 (or VP8)
+    in .webm, at quality ``crf`` (default: the codec's, see CODECS); returns the number of
+    frames.
 
-
-def _open_writer(path: Path, fps: float, size: tuple[int, int]):
-    import cv2
-
-    codes = WEBM_FOURCCS if path.suffix.lower() == ".webm" else FOURCCS
-    for code in codes:
-        with _quiet_stderr():  # FFmpeg prints a harmless note on the WebM tag it replaces
-            writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*code), fps, size)
-        if writer.isOpened():
-            return writer, code
-        writer.release()
-    raise FacecastError(f"no video codec of this OpenCV build can write {path.suffix} "
-                        f"(tried {', '.join(codes)}); write PNG frames to a folder instead")
-
-
-def _readable_frames(path: Path) -> int:
-    import cv2
-
-    capture = cv2.VideoCapture(str(path))
-    try:
-        if not capture.isOpened():
-            return 0
-        n = 0
-        while True:
-            ok, _ = capture.read()
-            if not ok:
-                return n
-            n += 1
-    finally:
-        capture.release()
-
-
-def write_video(frames: Iterable[np.ndarray], path: str | os.PathLike, fps: float) -> int:
-    """Write RGB frames as an MP4 video (OpenCV VideoWriter, codec 'mp4v', else 'avc1'), or
-    as WebM (VP8) for a .webm path.
-
-    The video is written to a temporary file beside ``path``, read back with
-    cv2.VideoCapture to check that every frame decodes, then renamed over ``path``; on any
-    error nothing is left behind. A frame of odd width or height is padded by one repeated
-    row or column (MPEG-4 video needs even sizes). Returns the number of frames.
+    The video is written to a temporary file beside ``path`` (an MP4 with its index first,
+    so a browser starts playing before the end), decoded back to check every frame and the
+    size, then renamed over ``path``; on any error nothing is left behind. A size the codec
+    cannot write (odd, for H.264) raises OptionError('size').
     """
     target = Path(path)
     fps = float(fps)
     if not (np.isfinite(fps) and fps > 0):
         raise FacecastError(f"write_video: fps must be a positive number, not {fps!r}")
-    if target.suffix.lower() not in VIDEO_SUFFIXES:
-        raise FacecastError(f"{target}: a video file must end in "
-                            f"{', '.join(VIDEO_SUFFIXES)}")
+    settings = video_settings(target, codec, crf)
     if target.is_dir():
         raise OutputError("is a folder, not a video file", target)
+    import av
+
     tmp = _temp_beside(target, target.suffix)
-    writer = None
     try:
-        count = 0
-        for frame in _frames(frames):
-            frame = _even(frame)
-            if writer is None:
-                writer, code = _open_writer(tmp, fps, (frame.shape[1], frame.shape[0]))
-            writer.write(np.ascontiguousarray(frame[:, :, ::-1]))
-            count += 1
-        if writer is None:
+        try:
+            count, size = _encode(tmp, _frames(frames), fps, settings)
+        except av.FFmpegError as exc:
+            raise FacecastError(f"{target}: the {settings.codec.title} encoder failed: "
+                                f"{exc}") from None
+        if count == 0:
             raise FacecastError(f"{target}: no frame to write")
-        writer.release()
-        writer = None
-        decoded = _readable_frames(tmp)
-        if decoded != count:
-            raise FacecastError(f"{target}: the {code!r} video written by OpenCV reads back "
-                                f"{decoded} of {count} frames; write PNG frames instead")
+        got = probe_video(tmp)
+        if (got.frames, (got.width, got.height)) != (count, size):
+            raise FacecastError(f"{target}: the {settings.codec.title} video reads back "
+                                f"{got.frames} of {count} frames at {got.width}x{got.height} "
+                                f"(written {size[0]}x{size[1]}); write PNG frames instead")
         os.chmod(tmp, _new_mode())
         os.replace(tmp, target)
         return count
     except OSError as exc:
         raise OutputError(f"cannot write: {exc.strerror or exc}", target) from None
     finally:
-        if writer is not None:
-            writer.release()
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
 
