@@ -153,7 +153,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="an .mp4 (.m4v, .mov) or .webm file, or a folder for "
                    "frame_00000.png ...")
     p.add_argument("--size", default="640x480", metavar="WxH",
-                   help="picture size (default 640x480)")
+                   help="picture size (default 640x480; H.264 needs an even width and "
+                   "height, the other codecs and PNG frames take any)")
     p.add_argument("--fps", type=float, metavar="N",
                    help="frame rate of the output; the animation is resampled to it "
                    "(default: the animation's own)")
