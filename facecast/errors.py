@@ -48,13 +48,29 @@ class FileLocatedError(FacecastError):
         self.offset = offset
         super().__init__(str(self))
 
-    def __str__(self) -> str:
-        where = self.path or "<input>"
-        if self.line is not None:
-            where += f":{self.line}"
+    def where(self) -> str:
+        """The location as text: ``PATH:LINE: byte N``, ``line N`` or ``byte N`` without a
+        path, or "" when nothing locates the error (never a placeholder for a missing path)."""
+        parts = []
+        if self.path:
+            parts.append(self.path + (f":{self.line}" if self.line is not None else ""))
+        elif self.line is not None:
+            parts.append(f"line {self.line}")
         if self.offset is not None:
-            where += f": byte {self.offset}"
-        return f"{where}: {self.message}"
+            parts.append(f"byte {self.offset}")
+        return ": ".join(parts)
+
+    def located(self, path: str | os.PathLike) -> FileLocatedError:
+        """This error, placed in ``path`` when it names no file yet (a caller that knows the
+        source re-raises it so: ``raise exc.located(path)``); returns itself."""
+        if self.path is None:
+            self.path = os.fspath(path)
+            self.args = (str(self),)
+        return self
+
+    def __str__(self) -> str:
+        where = self.where()
+        return f"{where}: {self.message}" if where else self.message
 
 
 class FapFormatError(FileLocatedError):
@@ -102,3 +118,8 @@ class OutputError(FileLocatedError):
 
 class FapFormatWarning(UserWarning):
     """A recoverable oddity in a .fap file (for example a header frame count that disagrees)."""
+
+
+class FeaturePointWarning(UserWarning):
+    """A feature point binding that can be used but will not animate well (for example two
+    feature points on one vertex: a mouth with no slit)."""

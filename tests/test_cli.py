@@ -259,3 +259,69 @@ def test_library_errors_are_worded_by_the_command(tmp_path, capsys, monkeypatch)
     capsys.readouterr()
     assert main(["play", str(anim), "--face", str(face), "--fps", "1e9"]) == 2
     assert "facecast: error: --fps 1e+09: play at 0.01 to 1000" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------- issue 11: what commands say
+def _skin_and_points(folder, drop=(), extra=""):
+    """The default face's skin as OBJ and a feature point file of its skin points, less
+    ``drop``, plus ``extra`` lines."""
+    from facecast.codec.mesh_files import save_meshes
+    from facecast.model.default_face import default_face
+
+    face = default_face(triangles=1000)
+    skin, points = folder / "skin.obj", folder / "min.fp"
+    save_meshes([face.meshes["skin"]], skin)
+    lines = [f"{fp} {b.vertex}" for fp, b in face.feature_points.items()
+             if b.mesh == "skin" and fp not in drop]
+    points.write_text("\n".join(lines) + "\n" + extra)
+    return face, skin, points
+
+
+def test_fat_names_every_point_the_fapu_lack_in_one_line(tmp_path, capsys):
+    # the skin alone lacks the pupils (3.5, 3.6, on the eyeballs); drop a lid of each eye
+    # (IRISD is measured on either eye) and a lip corner
+    _, skin, points = _skin_and_points(tmp_path, drop=("3.1", "3.4", "8.4"))
+    out = tmp_path / "face.xml"
+    assert main(["fat", str(skin), "--points", str(points), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and not out.exists()
+    assert err[0].startswith(f"facecast: error: {points}: the FAPU need feature points")
+    assert "<input>" not in err[0]
+    for needed in ("IRISD: 3.1 (or 3.4);", "ES: 3.5 and 3.6;", "ENS: 3.5 and 3.6;", "MW: 8.4 "):
+        assert needed in err[0]
+
+
+def test_fat_warns_of_a_mouth_with_no_slit_and_still_builds(tmp_path, capsys):
+    face, skin, points = _skin_and_points(tmp_path, drop=("2.3",))
+    upper_lip = face.feature_points["2.2"].vertex
+    used = {b.vertex for b in face.feature_points.values() if b.mesh == "skin"}
+    free = [v for v in range(face.meshes["skin"].n_vertices) if v not in used]
+    with points.open("a") as f:  # pupils somewhere on the skin, and the lower lip on the upper
+        f.write(f"3.5 {free[0]}\n3.6 {free[1]}\n2.3 {upper_lip}\n")
+    out = tmp_path / "face.xml"
+    assert main(["fat", str(skin), "--points", str(points), "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    n = len(points.read_text().splitlines())
+    warning = [line for line in err.splitlines() if line.startswith("facecast: warning:")]
+    assert warning == [f"facecast: warning: {points}:{n}: feature points 2.2 (line "
+                       f"{list(face.feature_points).index('2.2') + 1}) and 2.3 share vertex "
+                       f"{upper_lip} of mesh 'skin': a mouth with no slit: the lips cannot part"]
+    assert out.is_file()
+    # the points not bound are listed once, beside the FAPs they leave without a table
+    assert "feature points; not bound: " in err and "6.1" in err
+
+
+def test_an_error_raised_below_a_reader_is_placed_in_the_file_read(tmp_path):
+    from facecast.codec.formats import FileFormat, FormatRegistry
+    from facecast.errors import FaceDefinitionError
+
+    def load(path):  # as a model check deep under a reader: it knows no file
+        raise FaceDefinitionError("the face binds no feature point", line=3)
+
+    registry = FormatRegistry([FileFormat("thing", "thing file", (".thing",),
+                                          lambda head: head.startswith(b"THING"), load)])
+    path = tmp_path / "a.thing"
+    path.write_bytes(b"THING\n")
+    with pytest.raises(FaceDefinitionError) as info:
+        registry.load(path, "thing")
+    assert str(info.value) == f"{path}:3: the face binds no feature point"

@@ -20,7 +20,7 @@ from facecast.adaptation.context import (
     read_context,
     ued_schema,
 )
-from facecast.errors import FacecastError, FileLocatedError
+from facecast.errors import FacecastError, FileLocatedError, OptionError
 from facecast.mpeg4.loa import REGIONS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -337,7 +337,10 @@ def test_unknown_profile_lists_the_known_ones():
     with pytest.raises(ContextError) as info:
         read_context("phone")
     message = str(info.value)
-    assert "unknown device profile 'phone'" in message
+    # the source is the name given as the context, never a placeholder for a missing file
+    assert message.startswith("context phone: unknown device profile") and "<input>" not in message
+    assert isinstance(info.value, OptionError) and info.value.value == "phone"
+    assert info.value.worded("--context").startswith("--context phone: unknown device profile")
     for name in PROFILES:
         assert name in message
     with pytest.raises(ContextError, match="known profiles are pc, laptop"):
@@ -365,8 +368,21 @@ def test_malformed_xml_names_file_and_line(tmp_path):
         read_context(bad)
     assert info.value.path == str(bad) and info.value.line is not None
     assert str(info.value).startswith(f"{bad}:{info.value.line}:")
-    with pytest.raises(ContextError, match="empty"):
+    with pytest.raises(ContextError, match="empty") as info:
         context_from_xml(b"  ")
+    assert info.value.path is None and "<input>" not in str(info.value)
+
+
+def test_an_error_without_a_file_shows_no_placeholder_and_takes_its_source_later(tmp_path):
+    bare = ContextError("the UED is empty")
+    assert str(bare) == "the UED is empty"
+    assert str(ContextError("bad value", line=4)) == "line 4: bad value"
+    assert str(ContextError("bad byte", offset=9)) == "byte 9: bad byte"
+    where = tmp_path / "device.xml"
+    assert bare.located(where) is bare
+    assert str(bare) == f"{where}: the UED is empty" == bare.args[0]
+    placed = ContextError("bad", tmp_path / "first.xml", 2)
+    assert str(placed.located(where)) == f"{tmp_path / 'first.xml'}:2: bad"  # kept, not moved
 
 
 @pytest.mark.parametrize("doc,needle,match", [

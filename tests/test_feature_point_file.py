@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import warnings
+
 import pytest
 
-from facecast.codec.feature_point_file import read_feature_points
-from facecast.errors import FaceDefinitionError
+from facecast.codec.feature_point_file import read_feature_points, shared_vertices
+from facecast.errors import FaceDefinitionError, FeaturePointWarning
 from facecast.model.face_model import FeaturePointBinding
 
 
@@ -41,3 +43,62 @@ def test_bad_files_name_the_file_and_line(tmp_path, content, line, message):
     assert info.value.path == str(path)
     if line is not None:
         assert info.value.line == line
+
+
+# ---------------------------------------------------------------------- points that share a vertex
+@pytest.mark.parametrize("content,line,points,meaning", [
+    # the inner lip middles on one vertex: a mouth that cannot open
+    ("2.1 12\n2.2 40\n2.3 40\n", 3, "2.2 (line 2) and 2.3", "a mouth with no slit"),
+    # the upper and lower inner left eyelid: an eye that cannot open
+    ('{"3.1": 7,\n "3.3": 7}', 2, "3.1 (line 1) and 3.3", "an eye with no slit"),
+    # two chin points: nothing to part, but they can no longer move apart
+    ("2.1 5\n2.10 5\n", 2, "2.1 (line 1) and 2.10", "they move as one"),
+])
+def test_points_on_one_vertex_warn_with_the_file_and_line(tmp_path, content, line, points,
+                                                          meaning):
+    path = tmp_path / "min.fp"
+    path.write_text(content)
+    with pytest.warns(FeaturePointWarning) as caught:
+        bound = read_feature_points(path, meshes={"skin": 100})
+    assert len(caught) == 1
+    message = str(caught[0].message)
+    assert message.startswith(f"{path}:{line}: feature points {points} share vertex ")
+    assert meaning in message and "mesh 'skin'" in message
+    assert len(bound) == content.count("\n") + (1 if content.startswith("{") else 0)
+
+
+def test_the_same_index_on_two_meshes_is_two_vertices(tmp_path):
+    path = tmp_path / "eyes.fp"
+    path.write_text("3.5 left_eye 0\n3.6 right_eye 0\n2.2 skin 0\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        read_feature_points(path)
+    assert shared_vertices(read_feature_points(path)) == []
+
+
+def test_the_default_face_binds_every_point_to_its_own_vertex():
+    from facecast.model.default_face import default_face
+
+    assert shared_vertices(default_face(triangles=1000).feature_points) == []
+
+
+# ---------------------------------------------------------------------- what the FAPU need
+def test_the_fapu_name_every_missing_point_at_once():
+    from facecast.model.default_face import default_face
+    from facecast.mpeg4.fapu import MissingFeaturePointsError, fapu_from_points
+
+    face = default_face(triangles=1000)
+    points = face.feature_point_positions()
+    for fp in ("3.1", "3.2", "8.3", "9.15"):  # both IRISD pairs, MW, and ENS and MNS
+        del points[fp]
+    with pytest.raises(MissingFeaturePointsError) as info:
+        fapu_from_points(points)
+    # data/fapu.csv: IRISD 3.1-3.3 or 3.2-3.4; ENS 3.5+3.6 to 9.15; MNS 9.15 to 2.2; MW 8.3-8.4
+    assert info.value.missing == {"IRISD": (("3.1",), ("3.2",)), "ENS": (("9.15",),),
+                                  "MNS": (("9.15",),), "MW": (("8.3",),)}
+    assert info.value.points() == ("3.1", "9.15", "8.3")
+    assert str(info.value) == ("the FAPU need feature points the face does not define: "
+                               "IRISD: 3.1 (or 3.2); ENS: 9.15; MNS: 9.15; MW: 8.3")
+    del points["3.4"]  # the right pair loses both ends: still one line, both alternatives
+    with pytest.raises(MissingFeaturePointsError, match=r"IRISD: 3.1 \(or 3.2 and 3.4\)"):
+        fapu_from_points(points)

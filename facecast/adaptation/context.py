@@ -25,7 +25,7 @@ from types import MappingProxyType
 
 from lxml import etree
 
-from facecast.errors import FacecastError, FileLocatedError
+from facecast.errors import FacecastError, FileLocatedError, OptionError
 from facecast.mpeg4.loa import REGIONS, region_number
 from facecast.xml_safety import error_summary, load_schema, parse_xml_bytes, schema_errors
 
@@ -37,6 +37,7 @@ __all__ = [
     "RENDERING_MODES",
     "Context",
     "ContextError",
+    "UnknownProfileError",
     "context_from_xml",
     "profile_path",
     "read_context",
@@ -72,6 +73,14 @@ _VALIDATION_LOCK = threading.Lock()
 
 class ContextError(FileLocatedError):
     """A usage environment that cannot be read: unknown profile, bad file, invalid UED."""
+
+
+class UnknownProfileError(OptionError, ContextError):
+    """A context named by a word that is no shipped profile (and no file): its source is the
+    name the caller gave as ``context``, which a command words as its own option."""
+
+    def __init__(self, name: str, reason: str) -> None:
+        super().__init__("context", reason, name)
 
 
 @dataclass(frozen=True)
@@ -162,17 +171,17 @@ def ued_schema() -> etree.XMLSchema:
 def profile_path(name: str) -> Traversable:
     """The shipped UED of a device profile (package data, never a file from the cwd)."""
     if name not in PROFILES:
-        raise ContextError(_unknown_profile(name))
+        raise _unknown_profile(name)
     return resources.files(_SCHEMA_PACKAGE).joinpath(_PROFILE_FOLDER, f"{name}.xml")
 
 
-def _unknown_profile(name: object) -> str:
-    message = f"unknown device profile {name!r}"
+def _unknown_profile(name: object, also: str = "") -> UnknownProfileError:
+    message = "unknown device profile"
     close = difflib.get_close_matches(str(name).lower(), PROFILES, n=1)
     if close:
         message += f" (did you mean {close[0]!r}?)"
-    return (message + f": the known profiles are {', '.join(PROFILES)}; "
-            "otherwise give the path of a UED file")
+    return UnknownProfileError(str(name), message + f"{also}: the known profiles are "
+                               f"{', '.join(PROFILES)}; otherwise give the path of a UED file")
 
 
 def read_context(source: str | os.PathLike | bytes) -> Context:
@@ -187,7 +196,7 @@ def read_context(source: str | os.PathLike | bytes) -> Context:
                            f"file or the UED bytes, not {type(source).__name__}")
     path = Path(os.fsdecode(os.fspath(source)))
     if isinstance(source, str) and _looks_like_a_name(source) and not path.exists():
-        raise ContextError(_unknown_profile(source) + f" (there is no file {source!r} either)")
+        raise _unknown_profile(source, f" and there is no file {source!r}")
     try:
         data = path.read_bytes()
     except FileNotFoundError:

@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from facecast.cli.common import note, say
-from facecast.errors import FacecastError
+from facecast.errors import FacecastError, FaceDefinitionError
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,15 +34,24 @@ def run(args: argparse.Namespace) -> int:
     face = FaceModel(meshes, points, name=args.name or Path(args.mesh[0]).stem)
     try:
         _ = face.fapu
-    except FacecastError as exc:
-        raise FacecastError(f"{args.points}: {exc} (bind it in the feature point file)"
-                            ) from None
+    except FaceDefinitionError as exc:  # every point the FAPU lack, in the points' file
+        raise FaceDefinitionError(f"{exc.message} (bind them in the feature point file)",
+                                  args.points) from None
     face, report = build_fat(face)
     write_face(face, args.output)
     say(f"wrote {args.output}  ({len(face.meshes)} meshes, {face.n_vertices} vertices, "
         f"{len(face.feature_points)} feature points, tables for {len(report.built)} FAPs)")
+    unbound = face.missing_feature_points()
+    if unbound:
+        note(f"{args.points} binds {len(face.feature_points)} of the "
+             f"{len(face.feature_points) + len(unbound)} feature points; not bound: "
+             f"{', '.join(unbound)}")
+    reasons: dict[str, list[int]] = {}
     for fap, why in sorted(report.skipped.items()):
-        note(f"no table for FAP {fap}: {why}")
+        reasons.setdefault(why, []).append(fap)
+    for why, faps in reasons.items():
+        note(f"no table for FAP{'s' if len(faps) > 1 else ''} "
+             f"{', '.join(str(f) for f in faps)}: {why}")
     return 0
 
 

@@ -128,8 +128,9 @@ def parse_fap(data: bytes | str, path: str | os.PathLike | None = None) -> FapSe
                                                EXPRESSION_FIELD_LIMIT, INTENSITY_MAX,
                                                "FAP 2 (expression)", path, rows)
     if header_frames != n:
+        where = f"{path}:{content[0] + 1}" if path else f"line {content[0] + 1}"
         warnings.warn(FapFormatWarning(
-            f"{path or '<input>'}:{content[0] + 1}: the header announces {header_frames} frames "
+            f"{where}: the header announces {header_frames} frames "
             f"but the file holds {n}"), stacklevel=2)
     return FapSequence.from_checked_arrays(values, mask, fps, name, visemes=visemes,
                                            expressions=expressions,

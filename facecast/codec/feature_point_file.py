@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
-from facecast.errors import FaceDefinitionError
+from facecast.errors import FaceDefinitionError, FeaturePointWarning
 from facecast.model.face_model import FeaturePointBinding
-from facecast.mpeg4.feature_points import FEATURE_POINT_IDS
+from facecast.mpeg4.feature_points import FEATURE_POINT_IDS, feature_point
 
 
 def read_feature_points(path: str | os.PathLike, default_mesh: str = "skin",
@@ -32,7 +33,8 @@ def read_feature_points(path: str | os.PathLike, default_mesh: str = "skin",
     """Read a feature point file (JSON if it starts with '{', else text).
 
     With ``meshes`` (mesh name -> vertex count), every binding is checked against them and a
-    bad one is reported with the file and line.
+    bad one is reported with the file and line. Feature points that share a vertex are kept,
+    with a FeaturePointWarning for each vertex (they cannot move apart).
     """
     try:
         text = Path(path).read_text(encoding="utf-8-sig")
@@ -51,7 +53,41 @@ def read_feature_points(path: str | os.PathLike, default_mesh: str = "skin",
                 raise FaceDefinitionError(f"feature point {fp}: vertex {b.vertex} is not in "
                                           f"mesh {b.mesh!r} (0..{meshes[b.mesh] - 1})", path,
                                           lines[fp])
+    for group in shared_vertices(points):
+        warnings.warn(FeaturePointWarning(_shared_message(group, points, lines, path)),
+                      stacklevel=2)
     return points
+
+
+def shared_vertices(points: Mapping[str, FeaturePointBinding]) -> list[tuple[str, ...]]:
+    """The groups of feature points bound to one vertex (in the order they are given)."""
+    by_vertex: dict[tuple[str, int], list[str]] = {}
+    for fp, b in points.items():
+        by_vertex.setdefault((b.mesh, b.vertex), []).append(fp)
+    return [tuple(group) for group in by_vertex.values() if len(group) > 1]
+
+
+def _shared_message(group: tuple[str, ...], points: Mapping[str, FeaturePointBinding],
+                    lines: Mapping[str, int | None], path) -> str:
+    """'PATH:LINE: feature points A (line N) and B share vertex V of mesh M: WHAT IT DOES'."""
+    line = lines.get(group[-1])
+    where = f"{path}:{line}" if line is not None else f"{path}"
+    named = [fp if lines.get(fp) in (None, line) else f"{fp} (line {lines[fp]})"
+             for fp in group]
+    b = points[group[-1]]
+    return (f"{where}: feature points {', '.join(named[:-1])} and {named[-1]} share vertex "
+            f"{b.vertex} of mesh {b.mesh!r}: {_consequence(group)}")
+
+
+def _consequence(group: tuple[str, ...]) -> str:
+    """What sharing a vertex does to these points: a closed slit, or points moving as one."""
+    words = [set(feature_point(fp).description.split()) for fp in group]
+    for part, opening in (("lip", "a mouth with no slit: the lips cannot part"),
+                          ("eyelid", "an eye with no slit: the eyelids cannot part")):
+        sides = [w for w in words if part in w]
+        if any("upper" in w for w in sides) and any("lower" in w for w in sides):
+            return opening
+    return "they move as one"
 
 
 def _binding(fp: str, mesh: object, vertex: object, path, line: int | None

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from facecast.codec import describe
-from facecast.errors import FacecastError
+from facecast.errors import FacecastError, FileLocatedError
 
 #: How many leading bytes a sniffer sees.
 HEAD_BYTES = 8192
@@ -276,7 +276,11 @@ class FormatRegistry:
         fmt = self.expect(path, *names, reader=reader, hint=hint)
         if fmt.load is None:
             raise WrongFormatError(f"{os.fspath(path)}: facecast cannot read {fmt.title} files")
-        return fmt.load(Path(path))
+        try:
+            return fmt.load(Path(path))
+        except FileLocatedError as exc:  # an error below the reader is still in this file
+            exc.located(path)
+            raise
 
     def _wanted(self, name: str) -> str:
         fmt = self._by_name.get(name)
