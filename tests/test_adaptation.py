@@ -385,3 +385,33 @@ def test_hostile_decisions_are_refused_or_safe(stream):
     with pytest.raises(DecisionError, match="no decision pin"):
         decide(aqos_from_xml(aqos_xml), default_ucd(), {**_Ctx().inputs(), **_weights()},
                {"LOA_mouth": 1.0})
+
+
+# ---------------------------------------------------------------------- --fps full / half
+def test_a_frame_rate_is_full_half_or_a_number(stream):
+    from facecast.adaptation.engine import OverrideError, fixed_pins, parse_fps
+
+    assert [parse_fps(t) for t in ("full", " Half ", "12.5", "25")] == ["full", "half", 12.5, 25.0]
+    for bad in ("fast", "0", "-25", "nan", "inf", ""):
+        with pytest.raises(OverrideError, match="expected full or half") as info:
+            parse_fps(bad)
+        assert info.value.option == "fps" and info.value.value == bad
+    seq, data, gbsd, aqos = stream
+    aqos = aqos_from_xml(aqos)
+    # the AQoS's FPS pin: the stream's rate is 'full', half of it 'half' (its labels)
+    assert fixed_pins(aqos, None, "full") == {"FPS": seq.fps}
+    assert fixed_pins(aqos, None, "half") == fixed_pins(aqos, None, seq.fps / 2) \
+        == {"FPS": seq.fps / 2}
+    by_word = adapt(data, gbsd, _Ctx(), aqos=aqos, fps="half")
+    by_number = adapt(data, gbsd, _Ctx(), aqos=aqos, fps=seq.fps / 2)
+    assert by_word.bitstream == by_number.bitstream
+    assert decode_scalable(by_word.bitstream).fps == seq.fps / 2
+
+
+def test_half_is_refused_by_a_stream_without_a_temporal_layer():
+    from facecast.adaptation.engine import OverrideError, fixed_pins
+
+    data, _ = encode_scalable(_all_faps(40), segment_frames=50, temporal=False)
+    aqos = compute_aqos(data)
+    with pytest.raises(OverrideError, match=r"sent at 25 frames/s \(full\)"):
+        fixed_pins(aqos, None, "half")

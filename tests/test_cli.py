@@ -325,3 +325,36 @@ def test_an_error_raised_below_a_reader_is_placed_in_the_file_read(tmp_path):
     with pytest.raises(FaceDefinitionError) as info:
         registry.load(path, "thing")
     assert str(info.value) == f"{path}:3: the face binds no feature point"
+
+
+def test_adapt_takes_fps_full_and_half_as_its_help_offers(tmp_path, capsys):
+    from facecast.codec.fap_text import write_fap
+    from facecast.codec.fba.scalable import decode_scalable
+    from tests.conftest import all_faps_sequence
+
+    source, stream, gbsd = tmp_path / "in.fap", tmp_path / "in.fba", tmp_path / "in.gbsd.xml"
+    write_fap(all_faps_sequence(100), source)
+    assert main(["encode", str(source), "-o", str(stream), "--scalable", "--gbsd",
+                 str(gbsd)]) == 0
+    base = ["adapt", str(stream), "--gbsd", str(gbsd)]
+    with pytest.raises(SystemExit):
+        main(["adapt", "--help"])
+    assert "full or half" in capsys.readouterr().out
+    half, number, full = (tmp_path / f"{n}.fba" for n in ("half", "number", "full"))
+    assert main(base + ["--fps", "half", "-o", str(half)]) == 0
+    assert main(base + ["--fps", "12.5", "-o", str(number)]) == 0
+    assert main(base + ["--context", "pc", "--fps", "full", "-o", str(full)]) == 0
+    assert half.read_bytes() == number.read_bytes()
+    assert decode_scalable(half.read_bytes()).fps == 12.5
+    assert decode_scalable(full.read_bytes()).fps == 25
+    capsys.readouterr()
+    never = tmp_path / "never.fba"
+    assert main(base + ["--fps", "quarter", "-o", str(never)]) == 2
+    assert capsys.readouterr().err.strip() == ("facecast: error: --fps quarter: expected full "
+                                               "or half, or a frame rate above 0 such as 12.5")
+    # an unknown profile is the --context given, not a file placeholder
+    assert main(base + ["--context", "phne", "-o", str(never)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("facecast: error: --context phne: unknown device profile (did you "
+                          "mean 'phone-svg'?)") and "<input>" not in err
+    assert not never.exists()

@@ -838,3 +838,24 @@ def test_cli_serve_prints_its_url_and_stops_on_ctrl_c(content, tmp_path):
             proc.wait(30)
         log.close()
     assert "Traceback" not in (tmp_path / "serve.log").read_text()
+
+
+def test_fps_full_and_half_by_query_and_by_fetch(srv, items, tmp_path):
+    """fps= takes the words adapt's --fps takes: full (the stream's rate) and half."""
+    item = items["all"]
+    assert_adapted(get(srv, "/items/all?context=pc&fps=half"), expected(item, "pc", None, 12.5))
+    assert_adapted(get(srv, "/items/all?context=pc&fps=FULL"), expected(item, "pc", None, 25.0))
+    assert_error(get(srv, "/items/all?context=pc&fps=quarter"), 400, "or full or half$")
+    out = tmp_path / "half.fba"
+    run = subprocess.run(_facecast("fetch") + [f"{srv.url}/items/talk", "--context", "pda",
+                                               "-o", str(out), "--fps", "half"],
+                         capture_output=True, text=True, timeout=HTTP_TIMEOUT, env=_env(),
+                         cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert out.read_bytes() == expected(items["talk"], "pda", None, 12.5).bitstream
+    run = subprocess.run(_facecast("fetch") + [f"{srv.url}/items/talk", "--context", "pda",
+                                               "-o", str(tmp_path / "never.fba"), "--fps", "x"],
+                         capture_output=True, text=True, timeout=HTTP_TIMEOUT, env=_env(),
+                         cwd=tmp_path)
+    assert run.returncode == 2 and "--fps x: expected full or half" in run.stderr
+    assert not (tmp_path / "never.fba").exists()

@@ -112,7 +112,7 @@ async def _error_from(response: aiohttp.ClientResponse, url: str) -> FetchError:
 
 
 async def fetch_async(url: str, context: str | os.PathLike | bytes, *, loa: str | None = None,
-                      fps: float | None = None, timeout: float = 30.0
+                      fps: float | str | None = None, timeout: float = 30.0
                       ) -> tuple[bytes, dict]:
     """The stream adapted to ``context`` and the decision summary (see the module docstring)."""
     aiohttp = require("aiohttp")
@@ -125,7 +125,7 @@ async def fetch_async(url: str, context: str | os.PathLike | bytes, *, loa: str 
     if loa is not None:
         params["loa"] = str(loa)
     if fps is not None:
-        params["fps"] = f"{float(fps):g}"
+        params["fps"] = fps if isinstance(fps, str) else f"{float(fps):g}"  # full, half, N
     client_timeout = aiohttp.ClientTimeout(total=timeout)
     try:
         async with aiohttp.ClientSession(timeout=client_timeout) as session:
@@ -164,7 +164,7 @@ async def fetch_async(url: str, context: str | os.PathLike | bytes, *, loa: str 
 
 
 def fetch(url: str, context: str | os.PathLike | bytes, *, loa: str | None = None,
-          fps: float | None = None, timeout: float = 30.0) -> tuple[bytes, dict]:
+          fps: float | str | None = None, timeout: float = 30.0) -> tuple[bytes, dict]:
     """``fetch_async`` run to completion (not from inside a running event loop)."""
     return asyncio.run(fetch_async(url, context, loa=loa, fps=fps, timeout=timeout))
 

@@ -89,8 +89,30 @@ def context_inputs(context) -> dict[str, float]:
     return inputs
 
 
-def fixed_pins(aqos: dec.Aqos, loa: str | Mapping | None, fps: float | None) -> dict[str, float]:
-    """Decision pins held by explicit overrides (a level of articulation, a frame rate)."""
+#: The frame rates an override may name by word: the FPS pin's labels.
+FPS_WORDS = ("full", "half")
+
+
+def parse_fps(text: str) -> float | str:
+    """A frame rate override as given: 'full' or 'half' (the stream's rate or half of it), or
+    a number of frames per second such as 12.5."""
+    word = str(text).strip().lower()
+    if word in FPS_WORDS:
+        return word
+    try:
+        value = float(word)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise OverrideError("fps", f"expected {' or '.join(FPS_WORDS)}, or a frame rate above "
+                            "0 such as 12.5", str(text))
+    return value
+
+
+def fixed_pins(aqos: dec.Aqos, loa: str | Mapping | None, fps: float | str | None
+               ) -> dict[str, float]:
+    """Decision pins held by explicit overrides (a level of articulation, a frame rate in
+    frames/s or by the FPS pin's label: 'full', 'half')."""
     fixed: dict[str, float] = {}
     if loa is not None:
         items = {r: loa for r in ADAPTABLE} if isinstance(loa, str) else loa
@@ -113,10 +135,21 @@ def fixed_pins(aqos: dec.Aqos, loa: str | Mapping | None, fps: float | None) -> 
     if fps is not None:
         pin = aqos.pins.get("FPS")
         rates = pin.values if pin else ()
-        match = [v for v in rates if abs(v - fps) <= 1e-3 * max(1.0, v)]
+        if isinstance(fps, str):
+            word = parse_fps(fps)
+            given = word if isinstance(word, str) else f"{word:g}"
+            match = ([v for v, label in zip(rates, pin.labels, strict=True) if label == word]
+                     if isinstance(word, str) and pin else
+                     [v for v in rates if abs(v - float(word)) <= 1e-3 * max(1.0, v)])
+        else:
+            given = f"{fps:g}"
+            match = [v for v in rates if abs(v - fps) <= 1e-3 * max(1.0, v)]
+        if pin is None:
+            raise OverrideError("fps", "this stream's AQoS has no frame rate to choose", given)
         if not match:
+            words = f" ({' or '.join(pin.labels)})" if pin.labels else ""
             raise OverrideError("fps", "this stream can be sent at "
-                                f"{' or '.join(f'{v:g}' for v in rates)} frames/s", f"{fps:g}")
+                                f"{' or '.join(f'{v:g}' for v in rates)} frames/s{words}", given)
         fixed["FPS"] = match[0]
     return fixed
 
@@ -176,7 +209,7 @@ def _stylesheet_for(doc: etree._Element, path) -> str:
 
 def adapt(data: bytes, gbsd: bytes | etree._Element, context, *,
           aqos: dec.Aqos | bytes | None = None, ucd: dec.Ucd | None = None,
-          loa: str | Mapping | None = None, fps: float | None = None,
+          loa: str | Mapping | None = None, fps: float | str | None = None,
           stylesheet: str | os.PathLike | None = None, bitstream_uri: str | None = None,
           path: str | os.PathLike | None = None,
           gbsd_path: str | os.PathLike | None = None) -> Adaptation:
@@ -234,5 +267,6 @@ def adapt(data: bytes, gbsd: bytes | etree._Element, context, *,
     return Adaptation(out, text, choice, aqos)
 
 
-__all__ = ["Adaptation", "AdaptationError", "LEVELS", "OverrideError", "adapt", "context_inputs",
-           "default_ucd", "fixed_pins", "parse_loa", "rebase", "unconstrained_context"]
+__all__ = ["FPS_WORDS", "Adaptation", "AdaptationError", "LEVELS", "OverrideError", "adapt",
+           "context_inputs", "default_ucd", "fixed_pins", "parse_fps", "parse_loa", "rebase",
+           "unconstrained_context"]

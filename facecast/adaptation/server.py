@@ -73,7 +73,8 @@ Thread safety of the engine (lxml / libxslt)
 
 Request parsing is defensive: only the ``context``, ``loa`` and ``fps`` query parameters, each
 at most once and at most 256 characters; profile names are checked against
-``context.PROFILES`` (never used as paths); ``fps`` must be a plain decimal number; a POST must
+``context.PROFILES`` (never used as paths); ``fps`` must be ``full``, ``half`` or a plain
+decimal number; a POST must
 not also name a profile.
 """
 
@@ -385,7 +386,7 @@ class _Request:
     context_key: str         # "profile:NAME" or "ued:SHA256"
     loa: str | dict | None
     loa_key: str
-    fps: float | None
+    fps: float | str | None  # frames/s, or "full" / "half"
 
 
 def _query(request: web.Request) -> dict[str, str]:
@@ -406,10 +407,16 @@ def _query(request: web.Request) -> dict[str, str]:
     return out
 
 
-def _parse_fps(text: str) -> float:
+def _parse_fps(text: str) -> float | str:
+    """fps= as the engine takes it: full, half or a plain decimal number of frames/s."""
+    from facecast.adaptation.engine import FPS_WORDS
+
     text = text.strip()
+    if text.lower() in FPS_WORDS:
+        return text.lower()
     if not _FPS_TEXT.fullmatch(text):
-        raise _HTTPProblem(400, f"fps={text[:40]!r}: expected a frame rate such as 25 or 12.5")
+        raise _HTTPProblem(400, f"fps={text[:40]!r}: expected a frame rate such as 25 or 12.5, "
+                           f"or {' or '.join(FPS_WORDS)}")
     value = float(text)
     if not (math.isfinite(value) and value > 0):
         raise _HTTPProblem(400, f"fps={text!r}: the frame rate must be above 0")

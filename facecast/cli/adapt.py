@@ -22,11 +22,10 @@ def run(args: argparse.Namespace) -> int:
 def _adapt(args: argparse.Namespace) -> int:
     from facecast.adaptation.context import read_context
     from facecast.adaptation.decision import aqos_from_xml
-    from facecast.adaptation.engine import adapt, parse_loa, unconstrained_context
+    from facecast.adaptation.engine import adapt, parse_fps, parse_loa, unconstrained_context
     from facecast.fileio import write_bytes_atomic
 
-    if args.fps is not None and not args.fps > 0:
-        raise FacecastError(f"--fps {args.fps:g}: a frame rate must be positive")
+    fps = parse_fps(args.fps) if args.fps is not None else None
     if args.context is None and args.loa is None and args.fps is None:
         raise FacecastError("give the device's --context (a UED file or a profile), or choose "
                             "with --loa or --fps")
@@ -41,7 +40,7 @@ def _adapt(args: argparse.Namespace) -> int:
     aqos = aqos_from_xml(aqos_file.read_bytes(), aqos_file) if aqos_file.is_file() else None
     if aqos is None and args.aqos:
         raise FacecastError(f"{aqos_file}: no such file")
-    result = adapt(data, gbsd, context, aqos=aqos, loa=loa, fps=args.fps,
+    result = adapt(data, gbsd, context, aqos=aqos, loa=loa, fps=fps,
                    stylesheet=args.stylesheet, bitstream_uri=Path(args.output).name,
                    path=source, gbsd_path=gbsd_path)
     if aqos is None:
@@ -77,7 +76,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="print the candidates the decision rejected and why")
     p.add_argument("--loa", help="override: a level (high, medium, low, verylow) or per region, "
                    "e.g. jaw=high,eyes=low")
-    p.add_argument("--fps", type=float, help="override: the frame rate (full or half)")
+    p.add_argument("--fps", help="override: the frame rate, full or half (the stream's or "
+                   "half of it), or in frames/s such as 12.5")
     p.add_argument("--aqos", help="the stream's AQoS (default: STEM.aqos.xml beside it)")
     p.add_argument("--stylesheet", help="an XSLT of your own instead of the packaged one")
     p.set_defaults(func=run)

@@ -18,9 +18,11 @@ def decision_text(decision: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     """Fetch a stream adapted to a device profile or UED from an adaptation server."""
     from facecast.adaptation.client import fetch_to_file
+    from facecast.adaptation.engine import parse_fps
 
+    fps = parse_fps(args.fps) if args.fps is not None else None
     size, decision = fetch_to_file(args.url, args.context, args.output, loa=args.loa,
-                                   fps=args.fps, timeout=args.timeout)
+                                   fps=fps, timeout=args.timeout)
     say(f"wrote {args.output}  ({size} bytes; {decision_text(decision)})")
     return 0
 
@@ -36,7 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="a device profile name or the path of a UED file")
     p.add_argument("-o", "--output", required=True, metavar="OUT.fba")
     p.add_argument("--loa", help="level of articulation: LEVEL or REGION=LEVEL,...")
-    p.add_argument("--fps", type=float, help="frame rate (the stream's, or half of it)")
+    p.add_argument("--fps", help="the frame rate, full or half (the stream's or half of it), "
+                   "or in frames/s such as 12.5")
     p.add_argument("--timeout", type=float, default=30.0, metavar="SECONDS",
                    help="give up after this long (default 30)")
     p.set_defaults(func=run)
