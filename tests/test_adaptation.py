@@ -415,3 +415,72 @@ def test_half_is_refused_by_a_stream_without_a_temporal_layer():
     aqos = compute_aqos(data)
     with pytest.raises(OverrideError, match=r"sent at 25 frames/s \(full\)"):
         fixed_pins(aqos, None, "half")
+
+
+# ---------------------------------------------------------------------- --explain
+def _jaw_and_eyes(n: int = 100) -> FapSequence:
+    """Every FAP of the jaw and eyes regions moving (Table 12.1, data/loa.csv), nothing else."""
+    from facecast.mpeg4.loa import region_faps
+
+    seq = all_faps_sequence(n, seed=3, gap=False)
+    keep = region_faps(0) | region_faps(1)
+    return FapSequence(np.where(keep, seq.values, 0.0), np.broadcast_to(keep, seq.mask.shape),
+                       seq.fps, "jaw and eyes")
+
+
+def test_explain_prints_the_limits_and_groups_what_changes_nothing():
+    from facecast.adaptation.decision import inert_pins, value_classes
+
+    seq = _jaw_and_eyes()
+    data, _ = encode_scalable(seq, segment_frames=50)
+    aqos = compute_aqos(data)
+    # the regions the stream carries no FAP in are the pins that change nothing
+    assert inert_pins(aqos, default_ucd()) == ["LOA_eyebrows", "LOA_cheeks", "LOA_nose",
+                                                "LOA_ears"]
+    assert "FPS" not in inert_pins(aqos, default_ucd())
+    full = decide(aqos, default_ucd(), {**_Ctx().inputs(), **_weights()})
+    inputs = {**_Ctx(bandwidth=0.5 * full.outputs["BITRATE"], budget=300.0).inputs(),
+              **_weights()}
+    tight = decide(aqos, default_ucd(), inputs)
+    lines = tight.explanation
+    bandwidth = f"{0.5 * full.outputs['BITRATE']:,.4g}"
+    assert any(line.startswith("limit bandwidth: BITRATE <= BANDWIDTH; BANDWIDTH = ")
+               and line.split("BANDWIDTH = ")[1].startswith(bandwidth) and " bit/s;" in line
+               for line in lines), lines
+    assert any(line.startswith("limit processing: COST <= PROCESSING_BUDGET; PROCESSING_BUDGET "
+                               "= 300 FAP values/s; rejects ") for line in lines), lines
+    assert any("LOA_eyebrows, LOA_cheeks, LOA_nose, LOA_ears change nothing" in line
+               for line in lines)
+    listed = [line for line in lines if line.startswith("  LOA_")]
+    assert listed and all("LOA_eyebrows" not in line and "LOA_ears" not in line
+                          for line in listed)
+    # each group once: no two lines alike, and their counts add up to the rejected total
+    assert len(set(listed)) == len(listed)
+    header = next(line for line in lines if line.startswith("rejected candidates"))
+    total = int(header.split("(")[1].split(",")[0].split(")")[0])
+    counts = [int(line.split("(x")[1].split(")")[0]) if "(x" in line else 1 for line in listed]
+    if "... and" not in lines[-1]:
+        assert sum(counts) == total
+    # a group holds the candidates whose values share a class: the same outputs, so the
+    # explanation loses nothing by listing one line for them
+    classes = value_classes(aqos, default_ucd())
+    assert set(classes["LOA_ears"]) == {0}
+    unlimited = decide(aqos, default_ucd(), {**_Ctx().inputs(), **_weights()})
+    assert any("BANDWIDTH = unlimited" in line for line in unlimited.explanation)
+
+
+def test_values_of_one_class_make_the_same_outputs():
+    from facecast.adaptation.decision import evaluate, value_classes
+
+    data, _ = encode_scalable(_jaw_and_eyes(), segment_frames=50)
+    aqos = compute_aqos(data)
+    classes = value_classes(aqos, default_ucd())
+    env, n = evaluate(aqos, {**_Ctx().inputs(), **_weights()})
+    pins = aqos.decision_pins()
+    outputs = [p.id for p in aqos.pins.values() if p.kind == "output"]
+    keys = {}
+    for k in range(n):
+        key = tuple(classes[p.id][p.values.index(float(env[p.id][k]))] for p in pins)
+        got = tuple(float(env[o][k]) for o in outputs)
+        assert keys.setdefault(key, got) == pytest.approx(got)
+    assert len(keys) <= n / 4 ** 4  # four empty regions of four levels each

@@ -358,3 +358,20 @@ def test_adapt_takes_fps_full_and_half_as_its_help_offers(tmp_path, capsys):
     assert err.startswith("facecast: error: --context phne: unknown device profile (did you "
                           "mean 'phone-svg'?)") and "<input>" not in err
     assert not never.exists()
+
+
+def test_the_demo_decision_table_shows_the_regions_the_animation_moves(tmp_path, capsys):
+    from facecast.mpeg4.loa import ADAPTABLE, REGIONS, region_faps
+
+    out = tmp_path / "d"
+    assert main(["demo", "--out", str(out), "--triangles", "1000"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    anim = read_fap(out / "demo.fap")
+    moved = [REGIONS[r] for r in ADAPTABLE if anim.mask[:, region_faps(r)].any()]
+    empty = [REGIONS[r] for r in ADAPTABLE if REGIONS[r] not in moved]
+    assert empty, "the demo animation moves every region: this test shows nothing"
+    header = next(line.split() for line in lines if line.strip().startswith("profile "))
+    assert header == ["profile", *moved, "fps", "bytes", "kbit/s"]
+    intro = next(line for line in lines if "for each device profile" in line)
+    assert intro.endswith(f"no FAP of the animation is in the {' or '.join(empty)} "
+                          f"region{'s' if len(empty) > 1 else ''}:")

@@ -209,9 +209,71 @@ def evaluate(aqos: Aqos, inputs: dict[str, float],
     return env, len(combos)
 
 
+def value_classes(aqos: Aqos, ucd: Ucd | None = None) -> dict[str, tuple[int, ...]]:
+    """For each decision pin, the class of each of its values: the index of the first value
+    that every look-up table over the pin holds the same contents at. Values of one class
+    change nothing between them (a level that adds no layer this stream carries). A pin that
+    a stack function (or a UCD program) reads has every value in a class of its own."""
+    read = {t for m in aqos.modules if isinstance(m, StackFunction) for t in m.program}
+    if ucd is not None:
+        read |= {t for c in [*ucd.limits, *ucd.goals] for t in c.program}
+    out: dict[str, tuple[int, ...]] = {}
+    for p in aqos.decision_pins():
+        count = len(p.values)
+        if p.id in read:
+            out[p.id] = tuple(range(count))
+            continue
+        slices = [(m.axes.index(p.id), t) for m in aqos.modules
+                  if isinstance(m, LookUpTable) and p.id in m.axes for t in m.contents.values()]
+        classes: list[int] = []
+        for i in range(count):
+            classes.append(next(j for j in range(i + 1) if all(
+                np.array_equal(np.take(t, i, axis=a), np.take(t, j, axis=a), equal_nan=True)
+                for a, t in slices)))
+        out[p.id] = tuple(classes)
+    return out
+
+
+def inert_pins(aqos: Aqos, ucd: Ucd | None = None) -> list[str]:
+    """The decision pins whose value changes nothing: every value in one class
+    (``value_classes``), such as the level of a region whose layers are empty in this
+    stream."""
+    return [pin for pin, classes in value_classes(aqos, ucd).items() if len(set(classes)) == 1]
+
+
+_COMPARISONS = {"le": "<=", "lt": "<", "ge": ">=", "gt": ">", "eq": "==", "ne": "!="}
+
+
+def _amount(value: float, unit: str) -> str:
+    """A limit's value for a reader: 1,200 bit/s; unlimited for infinity."""
+    if math.isinf(value):
+        return "unlimited" if value > 0 else "-inf"
+    text = f"{value:,.0f}" if value == round(value) and abs(value) < 1e15 else f"{value:,.4g}"
+    return f"{text} {unit}".rstrip()
+
+
+def _limit_text(lim: Limit, aqos: Aqos, inputs: dict[str, float]) -> str:
+    """'BITRATE <= BANDWIDTH; BANDWIDTH = 1,200 bit/s': the constraint and the values the
+    context binds in it (an input takes the unit of the pins it is compared with)."""
+    prog = lim.program
+    if len(prog) == 3 and prog[2] in _COMPARISONS:
+        expression = f"{prog[0]} {_COMPARISONS[prog[2]]} {prog[1]}"
+    else:
+        expression = " ".join(prog)
+    pins = [aqos.pins[t] for t in dict.fromkeys(prog) if t in aqos.pins]
+    unit = next((p.unit for p in pins if p.unit), "")
+    bound = [f"{p.id} = {_amount(float(inputs[p.id]), p.unit or unit)}" for p in pins
+             if p.kind == "input" and p.id in inputs]
+    return "; ".join([expression, *bound])
+
+
 def decide(aqos: Aqos, ucd: Ucd, inputs: dict[str, float],
            fixed: dict[str, float] | None = None, explain_limit: int = 20) -> Decision:
-    """The best feasible combination of decision values, with the reasons for the others."""
+    """The best feasible combination of decision values, with the reasons for the others.
+
+    The explanation names each limit with the values the context binds in it, and lists the
+    rejected candidates that rank above the choice once each, leaving out the decision pins
+    that change nothing in this stream (``inert_pins``)."""
     env, n = evaluate(aqos, inputs, fixed)
     ok = np.ones(n, dtype=bool)
     broken: list[np.ndarray] = []
@@ -230,10 +292,27 @@ def decide(aqos: Aqos, ucd: Ucd, inputs: dict[str, float],
     pins = aqos.decision_pins()
     outputs = [p.id for p in aqos.pins.values() if p.kind == "output"]
 
+    classes = value_classes(aqos, ucd)
+    inert = {p.id for p in pins if len(set(classes[p.id])) == 1 and p.id not in (fixed or {})}
+
+    def outs(k: int) -> str:
+        return ", ".join(f"{o}={float(env[o][k]):.4g}" + (f" {aqos.pins[o].unit}"
+                                                          if aqos.pins[o].unit else "")
+                         for o in outputs)
+
     def describe(k: int) -> str:
         chosen = ", ".join(f"{p.id}={p.label(float(env[p.id][k]))}" for p in pins)
-        outs = ", ".join(f"{o}={float(env[o][k]):.4g}" for o in outputs)
-        return f"{chosen} ({outs})"
+        return f"{chosen} ({outs(k)})"
+
+    def describe_group(members: list[int]) -> str:
+        """The pins of candidates that differ only in values of one class: a|b."""
+        chosen = []
+        for p in pins:
+            if p.id in inert:
+                continue
+            seen = dict.fromkeys(p.label(float(env[p.id][k])) for k in members)
+            chosen.append(f"{p.id}={'|'.join(seen)}")
+        return f"{', '.join(chosen)} ({outs(members[0])})"
 
     feasible = bool(ok.any())
     lines: list[str] = []
@@ -246,15 +325,28 @@ def decide(aqos: Aqos, ucd: Ucd, inputs: dict[str, float],
     better = [int(k) for k in order[:rank] if not ok[k]]
     lines.append(f"{n} candidates, {int(ok.sum())} feasible; chosen: {describe(best)}")
     for lim, bad in zip(ucd.limits, broken, strict=True):
-        lines.append(f"limit {lim.name} ({' '.join(lim.program)}) rejects "
+        lines.append(f"limit {lim.name}: {_limit_text(lim, aqos, inputs)}; rejects "
                      f"{int(bad.sum())} candidates")
+    if inert:
+        names = [p.id for p in pins if p.id in inert]
+        lines.append(f"{', '.join(names)} change{'s' if len(names) == 1 else ''} nothing in "
+                     "this stream (the same contents at every value): left out below")
     if better:
-        lines.append(f"rejected candidates that rank above the choice ({len(better)}):")
-        for k in better[:explain_limit]:
+        # one line per group of candidates that change nothing between them, in rank order
+        groups: dict[tuple, list[int]] = {}
+        for k in better:  # candidates whose values differ only within their classes
+            key = tuple(classes[p.id][p.values.index(float(env[p.id][k]))] for p in pins)
+            groups.setdefault(key, []).append(k)
+        kinds = (f", in {len(groups)} groups; a|b: values that change nothing between them"
+                 if len(groups) < len(better) else "")
+        lines.append(f"rejected candidates that rank above the choice ({len(better)}{kinds}):")
+        for members in list(groups.values())[:explain_limit]:
+            k = members[0]
             why = [lim.name for lim, bad in zip(ucd.limits, broken, strict=True) if bad[k]]
-            lines.append(f"  {describe(k)}: breaks {', '.join(why)}")
-        if len(better) > explain_limit:
-            lines.append(f"  ... and {len(better) - explain_limit} more")
+            times = f" (x{len(members)})" if len(members) > 1 else ""
+            lines.append(f"  {describe_group(members)}{times}: breaks {', '.join(why)}")
+        if len(groups) > explain_limit:
+            lines.append(f"  ... and {len(groups) - explain_limit} more")
     return Decision({p.id: float(env[p.id][best]) for p in pins},
                     {o: float(env[o][best]) for o in outputs}, feasible, lines)
 

@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     from facecast.fileio import write_bytes_atomic, write_text_atomic
     from facecast.model.default_face import default_face
     from facecast.model.demo_animation import demo_animation
-    from facecast.mpeg4.loa import ADAPTABLE, REGIONS
+    from facecast.mpeg4.loa import ADAPTABLE, REGIONS, region_faps
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -63,15 +63,20 @@ def run(args: argparse.Namespace) -> int:
         say(f"wrote {out / (name + '.fba')} and {name}.gbsd.xml  ({len(data)} bytes, "
             f"{len(data) * 8 / anim.duration / 1000:.2f} kbit/s, {len(units)} gBSD units)")
     write_bytes_atomic(out / "demo-scalable.aqos.xml", aqos_to_xml(aqos))
-    rows = [("profile", *(REGIONS[r] for r in ADAPTABLE), "fps", "bytes", "kbit/s")]
+    # the table shows the regions the animation moves: a level of an empty region means nothing
+    carried = [r for r in ADAPTABLE if anim.mask[:, region_faps(r)].any()]
+    rows = [("profile", *(REGIONS[r] for r in carried), "fps", "bytes", "kbit/s")]
     for profile, result in adapted:
         write_bytes_atomic(out / f"demo-{profile}.fba", result.bitstream)
         summary = result.summary()
-        rows.append((profile, *(summary[REGIONS[r]] for r in ADAPTABLE), summary["fps"],
+        rows.append((profile, *(summary[REGIONS[r]] for r in carried), summary["fps"],
                   str(len(result.bitstream)),
                   f"{len(result.bitstream) * 8 / anim.duration / 1000:.2f}"))
+    empty = [REGIONS[r] for r in ADAPTABLE if r not in carried]
     say(f"wrote demo-scalable.aqos.xml and demo-PROFILE.fba adapted from demo-scalable.fba "
-        f"for each device profile ({', '.join(PROFILES)}):")
+        f"for each device profile ({', '.join(PROFILES)})"
+        + (f"; no FAP of the animation is in the {' or '.join(empty)} region"
+           f"{'s' if len(empty) > 1 else ''}:" if empty else ":"))
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     for row in rows:
         say("  " + "  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)))
