@@ -375,3 +375,42 @@ def test_the_demo_decision_table_shows_the_regions_the_animation_moves(tmp_path,
     intro = next(line for line in lines if "for each device profile" in line)
     assert intro.endswith(f"no FAP of the animation is in the {' or '.join(empty)} "
                           f"region{'s' if len(empty) > 1 else ''}:")
+
+
+def test_pose_says_which_frame_and_suggests_fap_names(tmp_path, capsys):
+    from facecast.animation.fat import build_fat
+    from facecast.codec.face_xml import write_face
+    from facecast.codec.fap_text import write_fap
+    from facecast.model.default_face import default_face
+    from facecast.model.fap_sequence import FapSequence
+
+    face, _ = build_fat(default_face(triangles=1000))
+    face_path, anim, out = tmp_path / "face.xml", tmp_path / "a.fap", tmp_path / "p.obj"
+    write_face(face, face_path)
+    write_fap(FapSequence.zeros(7, fps=25, active=[3]), anim)
+    assert main(["pose", str(face_path), str(anim), "-o", str(out)]) == 0
+    assert f"wrote {out}  (frame 0 of 7 (no --frame given); FAPs 3)" in capsys.readouterr().out
+    assert main(["pose", str(face_path), str(anim), "--frame", "-1", "-o", str(out)]) == 0
+    assert "(frame 6 of 7; FAPs 3)" in capsys.readouterr().out
+    never = tmp_path / "never.obj"
+    assert main(["pose", str(face_path), "--fap", "open_jw=3", "-o", str(never)]) == 2
+    assert capsys.readouterr().err.strip() == ("facecast: error: --fap 'open_jw=3': unknown FAP "
+                                               "name 'open_jw' (did you mean 'open_jaw'?)")
+    assert main(["pose", str(face_path), "--fap", "zzz=3", "-o", str(never)]) == 2
+    assert "did you mean" not in capsys.readouterr().err
+    assert not never.exists()
+
+
+def test_render_2d_refuses_a_view_it_cannot_show(tmp_path, capsys):
+    from facecast.codec.fap_text import write_fap
+    from facecast.model.fap_sequence import FapSequence
+
+    anim, out = tmp_path / "a.fap", tmp_path / "r.mp4"
+    write_fap(FapSequence.zeros(3, fps=25, active=[3]), anim)
+    for view in ("three-quarter", "three-quarter-right"):
+        assert main(["render", str(anim), "--face", str(tmp_path / "face-2d.xml"), "--mode",
+                     "2d", "--view", view, "-o", str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(f"facecast: error: --view {view}: --mode 2d warps a frontal "
+                              "portrait") and len(err.splitlines()) == 1
+    assert not out.exists()

@@ -115,3 +115,48 @@ def test_no_display_is_a_clear_error(monkeypatch):
         player = WindowPlayer(face, FapSequence.zeros(5, fps=25, active=[3]), 64, 48)
         with pytest.raises(FacecastError, match="facecast render"):
             player.open()
+
+
+def test_play_shows_three_quarter_right_and_no_pygame_banner(display, tmp_path):
+    from facecast.animation.fat import build_fat
+    from facecast.codec.face_xml import write_face
+    from facecast.codec.fap_text import write_fap
+    from facecast.model.default_face import default_face
+    from facecast.model.fap_sequence import FapSequence
+
+    face, _ = build_fat(default_face(triangles=1000))
+    write_face(face, tmp_path / "face.xml")
+    write_fap(FapSequence.zeros(10, fps=25, active=[3]), tmp_path / "a.fap")
+    env = dict(os.environ, DISPLAY=display, SDL_VIDEODRIVER="x11", SDL_AUDIODRIVER="dummy")
+    env.pop("PYGAME_HIDE_SUPPORT_PROMPT", None)
+    result = subprocess.run([sys.executable, "-m", "facecast", "play", str(tmp_path / "a.fap"),
+                             "--face", str(tmp_path / "face.xml"), "--size", "160x120",
+                             "--view", "three-quarter-right", "--seconds", "0.2"],
+                            capture_output=True, text=True, env=env, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "pygame" not in (result.stdout + result.stderr).lower(), result.stdout
+    assert result.stdout.startswith("keys:")
+
+
+def test_the_v_key_steps_through_every_view_the_renderer_has():
+    from facecast.animation.fat import build_fat
+    from facecast.errors import OptionError
+    from facecast.model.default_face import default_face
+    from facecast.model.fap_sequence import FapSequence
+    from facecast.player.camera import VIEWS
+    from facecast.player.window import WindowPlayer
+
+    face, _ = build_fat(default_face(triangles=1000))
+    seq = FapSequence.zeros(3, fps=25, active=[3])
+    player = WindowPlayer(face, seq, 64, 48, view="three-quarter-right")
+    right = player.frame_image()
+    seen = [player.state.view]
+    for _ in VIEWS:
+        player.handle("v")
+        seen.append(player.state.view)
+    assert seen == ["three-quarter-right", "frontal", "three-quarter", "three-quarter-right"]
+    frontal = WindowPlayer(face, seq, 64, 48).frame_image()
+    assert right.shape == frontal.shape and (right != frontal).any()
+    with pytest.raises(OptionError, match="the views are frontal, three-quarter, "
+                                          "three-quarter-right"):
+        WindowPlayer(face, seq, 64, 48, view="profile")

@@ -11,7 +11,9 @@ from facecast.mpeg4.visemes import EXPRESSION_FIELD_MAX, VISEME_FIELD_MAX
 
 
 def _parse_fap_setting(text: str) -> tuple[int, float]:
-    from facecast.mpeg4.faps import fap
+    import difflib
+
+    from facecast.mpeg4.faps import FAPS, fap
 
     key, sep, value = text.partition("=")
     if not sep:
@@ -19,7 +21,10 @@ def _parse_fap_setting(text: str) -> tuple[int, float]:
     try:
         f = fap(key)
     except FacecastError as exc:
-        raise FacecastError(f"--fap {text!r}: {exc}") from None
+        names = [g.name for g in FAPS]
+        close = difflib.get_close_matches(key.strip().lower(), names, n=2, cutoff=0.6)
+        hint = f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
+        raise FacecastError(f"--fap {text!r}: {exc}{hint}") from None
     if f.is_high_level:
         raise FacecastError(f"--fap {text!r}: FAP 1 and 2 are set with --viseme and "
                             "--expression")
@@ -53,14 +58,18 @@ def run(args: argparse.Namespace) -> int:
     from facecast.model.fap_sequence import FapSequence
 
     face = face_with_tables(args.face)
+    posed = ""
     if args.animation:
         seq = read_animation(args.animation)
-        if not -seq.n_frames <= args.frame < seq.n_frames:
-            raise FacecastError(f"--frame {args.frame}: {args.animation} has frames "
+        frame = 0 if args.frame is None else args.frame
+        if not -seq.n_frames <= frame < seq.n_frames:
+            raise FacecastError(f"--frame {frame}: {args.animation} has frames "
                                 f"0..{seq.n_frames - 1}")
-        seq = seq[args.frame]
+        posed = (f"frame {frame % seq.n_frames} of {seq.n_frames}"
+                 + (" (no --frame given)" if args.frame is None else "") + "; ")
+        seq = seq[frame]
     else:
-        if args.frame:
+        if args.frame is not None:
             raise FacecastError("--frame needs an animation file")
         seq = FapSequence.zeros(1, active=())
     for setting in args.fap or ():
@@ -83,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
               for name, m in face.meshes.items()]
     save_meshes(meshes, args.output)
     active = ", ".join(str(n) for n in seq.active_faps()) or "none"
-    say(f"wrote {args.output}  (FAPs {active})")
+    say(f"wrote {args.output}  ({posed}FAPs {active})")
     return 0
 
 
@@ -94,7 +103,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "frame of an animation and write the meshes (OBJ, PLY or GLB).")
     p.add_argument("face", metavar="FACE.xml")
     p.add_argument("animation", nargs="?", metavar="ANIM.fap")
-    p.add_argument("--frame", type=int, default=0, help="frame index in ANIM (from 0)")
+    p.add_argument("--frame", type=int, help="frame index in ANIM (from 0; default 0)")
     p.add_argument("--fap", action="append", metavar="N=VALUE",
                    help="set FAP N (number or name) to VALUE in FAPU; repeatable")
     p.add_argument("--viseme", metavar="V1,V2,BLEND", help="FAP 1: two visemes and a blend")

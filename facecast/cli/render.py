@@ -84,6 +84,10 @@ def run(args: argparse.Namespace) -> int:
     args: animation, face, output, size ('640x480'), fps (None: the animation's), view, mode.
     """
     if getattr(args, "mode", "3d") == "2d":
+        view = getattr(args, "view", None) or "frontal"
+        if view != "frontal":  # the portrait is drawn from the front: say so, not ignore it
+            raise FacecastError(f"--view {view}: --mode 2d warps a frontal portrait and has no "
+                                f"other view (use --mode 3d for the {view} view)")
         return _run_2d(args)
     from facecast.player.render3d import render_animation
 

@@ -4,8 +4,8 @@ The window shows the frames of facecast's own offscreen renderer (``render3d.Ren
 drawn as they are needed, so it runs wherever SDL opens a window, with or without OpenGL; the
 frame shown follows the wall clock (frames are skipped when drawing is slower than the
 animation). Keys: space pause/play, right/left one frame (shift: ten), Home/End first/last,
-L loop on/off, V frontal/three-quarter, Esc or Q quit. The frame counter, time, fps and state
-are drawn in the corner.
+L loop on/off, V the next view (frontal, three-quarter, three-quarter-right), Esc or Q quit.
+The frame counter, time, fps and state are drawn in the corner.
 """
 
 from __future__ import annotations
@@ -22,7 +22,16 @@ from facecast.errors import FacecastError, OptionError
 from facecast.extras import require
 from facecast.model.face_model import FaceModel
 from facecast.model.fap_sequence import FapSequence
+from facecast.player.camera import VIEWS
 from facecast.player.render3d import Renderer
+
+
+def load_pygame():
+    """pygame, imported without its support banner on standard output (the variable must be
+    set before pygame is first imported); a missing extra is one line naming its pip
+    command."""
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+    return require("pygame")
 
 
 def display_available() -> bool:
@@ -58,10 +67,9 @@ class WindowPlayer:
         self.size = (int(width), int(height))
         self.deformer = Deformer(face)
         self._values = self.deformer.effective_values(seq)
-        self._renderers = {v: Renderer(face, width, height, v)
-                           for v in ("frontal", "three-quarter")}
-        if view not in self._renderers:
-            raise FacecastError(f"view must be frontal or three-quarter, not {view!r}")
+        if view not in VIEWS:
+            raise OptionError("view", f"the views are {', '.join(VIEWS)}", repr(view))
+        self._renderers: dict[str, Renderer] = {}  # made when a view is first shown
         self.state = PlayerState(view=view, loop=loop)
         self._clock = 0.0  # seconds into the animation
         self._screen = None
@@ -77,7 +85,10 @@ class WindowPlayer:
         """The picture (h, w, 3) uint8 of a frame (the current one by default)."""
         k = self.state.frame if index is None else int(index)
         positions = self.deformer.deform(self._values[k])
-        return self._renderers[self.state.view].render(positions)
+        view = self.state.view
+        if view not in self._renderers:
+            self._renderers[view] = Renderer(self.face, *self.size, view)
+        return self._renderers[view].render(positions)
 
     def seek(self, frame: int) -> None:
         """Go to a frame (clamped to the animation)."""
@@ -120,7 +131,7 @@ class WindowPlayer:
         elif key == "l":
             self.state.loop = not self.state.loop
         elif key == "v":
-            self.state.view = "three-quarter" if self.state.view == "frontal" else "frontal"
+            self.state.view = VIEWS[(VIEWS.index(self.state.view) + 1) % len(VIEWS)]
         elif key in ("q", "escape"):
             self.state.quit = True
 
@@ -137,8 +148,7 @@ class WindowPlayer:
         if not display_available():
             raise FacecastError("no display to open a window on (DISPLAY is not set): use "
                                 "'facecast render' to write the frames to a video or PNGs")
-        os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
-        pygame = require("pygame")
+        pygame = load_pygame()
 
         pygame.display.init()
         pygame.font.init()
@@ -151,7 +161,7 @@ class WindowPlayer:
 
     def draw(self) -> np.ndarray:
         """Draw the current frame and the counter; returns the picture shown (h, w, 3)."""
-        pygame = require("pygame")
+        pygame = load_pygame()
 
         image = self.frame_image()
         surface = pygame.surfarray.make_surface(np.ascontiguousarray(image.swapaxes(0, 1)))
@@ -163,13 +173,13 @@ class WindowPlayer:
 
     def screen_pixels(self) -> np.ndarray:
         """What the window shows now (h, w, 3) uint8, read back from the display surface."""
-        pygame = require("pygame")
+        pygame = load_pygame()
 
         return pygame.surfarray.array3d(pygame.display.get_surface()).swapaxes(0, 1).copy()
 
     def poll(self) -> None:
         """Handle the pending window events."""
-        pygame = require("pygame")
+        pygame = load_pygame()
 
         names = {pygame.K_SPACE: "space", pygame.K_LEFT: "left", pygame.K_RIGHT: "right",
                  pygame.K_HOME: "home", pygame.K_END: "end", pygame.K_l: "l", pygame.K_v: "v",
@@ -182,7 +192,7 @@ class WindowPlayer:
 
     def run(self, max_seconds: float | None = None) -> None:
         """Open the window and play until quit (or ``max_seconds`` of wall-clock time)."""
-        pygame = require("pygame")
+        pygame = load_pygame()
 
         self.open()
         try:
