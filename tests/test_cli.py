@@ -259,3 +259,158 @@ def test_library_errors_are_worded_by_the_command(tmp_path, capsys, monkeypatch)
     capsys.readouterr()
     assert main(["play", str(anim), "--face", str(face), "--fps", "1e9"]) == 2
     assert "facecast: error: --fps 1e+09: play at 0.01 to 1000" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------- issue 11: what commands say
+def _skin_and_points(folder, drop=(), extra=""):
+    """The default face's skin as OBJ and a feature point file of its skin points, less
+    ``drop``, plus ``extra`` lines."""
+    from facecast.codec.mesh_files import save_meshes
+    from facecast.model.default_face import default_face
+
+    face = default_face(triangles=1000)
+    skin, points = folder / "skin.obj", folder / "min.fp"
+    save_meshes([face.meshes["skin"]], skin)
+    lines = [f"{fp} {b.vertex}" for fp, b in face.feature_points.items()
+             if b.mesh == "skin" and fp not in drop]
+    points.write_text("\n".join(lines) + "\n" + extra)
+    return face, skin, points
+
+
+def test_fat_names_every_point_the_fapu_lack_in_one_line(tmp_path, capsys):
+    # the skin alone lacks the pupils (3.5, 3.6, on the eyeballs); drop a lid of each eye
+    # (IRISD is measured on either eye) and a lip corner
+    _, skin, points = _skin_and_points(tmp_path, drop=("3.1", "3.4", "8.4"))
+    out = tmp_path / "face.xml"
+    assert main(["fat", str(skin), "--points", str(points), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and not out.exists()
+    assert err[0].startswith(f"facecast: error: {points}: the FAPU need feature points")
+    assert "<input>" not in err[0]
+    for needed in ("IRISD: 3.1 (or 3.4);", "ES: 3.5 and 3.6;", "ENS: 3.5 and 3.6;", "MW: 8.4 "):
+        assert needed in err[0]
+
+
+def test_fat_warns_of_a_mouth_with_no_slit_and_still_builds(tmp_path, capsys):
+    face, skin, points = _skin_and_points(tmp_path, drop=("2.3",))
+    upper_lip = face.feature_points["2.2"].vertex
+    used = {b.vertex for b in face.feature_points.values() if b.mesh == "skin"}
+    free = [v for v in range(face.meshes["skin"].n_vertices) if v not in used]
+    with points.open("a") as f:  # pupils somewhere on the skin, and the lower lip on the upper
+        f.write(f"3.5 {free[0]}\n3.6 {free[1]}\n2.3 {upper_lip}\n")
+    out = tmp_path / "face.xml"
+    assert main(["fat", str(skin), "--points", str(points), "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    n = len(points.read_text().splitlines())
+    warning = [line for line in err.splitlines() if line.startswith("facecast: warning:")]
+    assert warning == [f"facecast: warning: {points}:{n}: feature points 2.2 (line "
+                       f"{list(face.feature_points).index('2.2') + 1}) and 2.3 share vertex "
+                       f"{upper_lip} of mesh 'skin': a mouth with no slit: the lips cannot part"]
+    assert out.is_file()
+    # the points not bound are listed once, beside the FAPs they leave without a table
+    assert "feature points; not bound: " in err and "6.1" in err
+
+
+def test_an_error_raised_below_a_reader_is_placed_in_the_file_read(tmp_path):
+    from facecast.codec.formats import FileFormat, FormatRegistry
+    from facecast.errors import FaceDefinitionError
+
+    def load(path):  # as a model check deep under a reader: it knows no file
+        raise FaceDefinitionError("the face binds no feature point", line=3)
+
+    registry = FormatRegistry([FileFormat("thing", "thing file", (".thing",),
+                                          lambda head: head.startswith(b"THING"), load)])
+    path = tmp_path / "a.thing"
+    path.write_bytes(b"THING\n")
+    with pytest.raises(FaceDefinitionError) as info:
+        registry.load(path, "thing")
+    assert str(info.value) == f"{path}:3: the face binds no feature point"
+
+
+def test_adapt_takes_fps_full_and_half_as_its_help_offers(tmp_path, capsys):
+    from facecast.codec.fap_text import write_fap
+    from facecast.codec.fba.scalable import decode_scalable
+    from tests.conftest import all_faps_sequence
+
+    source, stream, gbsd = tmp_path / "in.fap", tmp_path / "in.fba", tmp_path / "in.gbsd.xml"
+    write_fap(all_faps_sequence(100), source)
+    assert main(["encode", str(source), "-o", str(stream), "--scalable", "--gbsd",
+                 str(gbsd)]) == 0
+    base = ["adapt", str(stream), "--gbsd", str(gbsd)]
+    with pytest.raises(SystemExit):
+        main(["adapt", "--help"])
+    assert "full or half" in capsys.readouterr().out
+    half, number, full = (tmp_path / f"{n}.fba" for n in ("half", "number", "full"))
+    assert main(base + ["--fps", "half", "-o", str(half)]) == 0
+    assert main(base + ["--fps", "12.5", "-o", str(number)]) == 0
+    assert main(base + ["--context", "pc", "--fps", "full", "-o", str(full)]) == 0
+    assert half.read_bytes() == number.read_bytes()
+    assert decode_scalable(half.read_bytes()).fps == 12.5
+    assert decode_scalable(full.read_bytes()).fps == 25
+    capsys.readouterr()
+    never = tmp_path / "never.fba"
+    assert main(base + ["--fps", "quarter", "-o", str(never)]) == 2
+    assert capsys.readouterr().err.strip() == ("facecast: error: --fps quarter: expected full "
+                                               "or half, or a frame rate above 0 such as 12.5")
+    # an unknown profile is the --context given, not a file placeholder
+    assert main(base + ["--context", "phne", "-o", str(never)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("facecast: error: --context phne: unknown device profile (did you "
+                          "mean 'phone-svg'?)") and "<input>" not in err
+    assert not never.exists()
+
+
+def test_the_demo_decision_table_shows_the_regions_the_animation_moves(tmp_path, capsys):
+    from facecast.mpeg4.loa import ADAPTABLE, REGIONS, region_faps
+
+    out = tmp_path / "d"
+    assert main(["demo", "--out", str(out), "--triangles", "1000"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    anim = read_fap(out / "demo.fap")
+    moved = [REGIONS[r] for r in ADAPTABLE if anim.mask[:, region_faps(r)].any()]
+    empty = [REGIONS[r] for r in ADAPTABLE if REGIONS[r] not in moved]
+    assert empty, "the demo animation moves every region: this test shows nothing"
+    header = next(line.split() for line in lines if line.strip().startswith("profile "))
+    assert header == ["profile", *moved, "fps", "bytes", "kbit/s"]
+    intro = next(line for line in lines if "for each device profile" in line)
+    assert intro.endswith(f"no FAP of the animation is in the {' or '.join(empty)} "
+                          f"region{'s' if len(empty) > 1 else ''}:")
+
+
+def test_pose_says_which_frame_and_suggests_fap_names(tmp_path, capsys):
+    from facecast.animation.fat import build_fat
+    from facecast.codec.face_xml import write_face
+    from facecast.codec.fap_text import write_fap
+    from facecast.model.default_face import default_face
+    from facecast.model.fap_sequence import FapSequence
+
+    face, _ = build_fat(default_face(triangles=1000))
+    face_path, anim, out = tmp_path / "face.xml", tmp_path / "a.fap", tmp_path / "p.obj"
+    write_face(face, face_path)
+    write_fap(FapSequence.zeros(7, fps=25, active=[3]), anim)
+    assert main(["pose", str(face_path), str(anim), "-o", str(out)]) == 0
+    assert f"wrote {out}  (frame 0 of 7 (no --frame given); FAPs 3)" in capsys.readouterr().out
+    assert main(["pose", str(face_path), str(anim), "--frame", "-1", "-o", str(out)]) == 0
+    assert "(frame 6 of 7; FAPs 3)" in capsys.readouterr().out
+    never = tmp_path / "never.obj"
+    assert main(["pose", str(face_path), "--fap", "open_jw=3", "-o", str(never)]) == 2
+    assert capsys.readouterr().err.strip() == ("facecast: error: --fap 'open_jw=3': unknown FAP "
+                                               "name 'open_jw' (did you mean 'open_jaw'?)")
+    assert main(["pose", str(face_path), "--fap", "zzz=3", "-o", str(never)]) == 2
+    assert "did you mean" not in capsys.readouterr().err
+    assert not never.exists()
+
+
+def test_render_2d_refuses_a_view_it_cannot_show(tmp_path, capsys):
+    from facecast.codec.fap_text import write_fap
+    from facecast.model.fap_sequence import FapSequence
+
+    anim, out = tmp_path / "a.fap", tmp_path / "r.mp4"
+    write_fap(FapSequence.zeros(3, fps=25, active=[3]), anim)
+    for view in ("three-quarter", "three-quarter-right"):
+        assert main(["render", str(anim), "--face", str(tmp_path / "face-2d.xml"), "--mode",
+                     "2d", "--view", view, "-o", str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(f"facecast: error: --view {view}: --mode 2d warps a frontal "
+                              "portrait") and len(err.splitlines()) == 1
+    assert not out.exists()

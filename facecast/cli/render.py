@@ -124,6 +124,10 @@ def run(args: argparse.Namespace) -> int:
     codec and crf (None: the container's default codec at its default quality).
     """
     if getattr(args, "mode", "3d") == "2d":
+        view = getattr(args, "view", None) or "frontal"
+        if view != "frontal":  # the portrait is drawn from the front: say so, not ignore it
+            raise FacecastError(f"--view {view}: --mode 2d warps a frontal portrait and has no "
+                                f"other view (use --mode 3d for the {view} view)")
         return _run_2d(args)
     from facecast.player.render3d import render_animation
 
