@@ -16,13 +16,14 @@ import warnings
 from collections.abc import Sequence
 
 import facecast
-from facecast.errors import FacecastError, OptionError
+from facecast.cli.common import error_text
+from facecast.errors import FacecastError
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
 #: The command modules, in the order ``facecast --help`` lists them.
 COMMANDS: tuple[str, ...] = ("info", "encode", "adapt", "decode", "fat", "pose", "demo",
-                             "render", "play", "face2d", "svg", "serve", "fetch")
+                             "render", "play", "face2d", "svg", "serve", "fetch", "profiles")
 
 #: The exit code after the reader of standard output went away (128 + SIGPIPE, as a shell
 #: reports a program that a closed pipe stopped).
@@ -73,16 +74,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # the reader (head, less) stopped reading: stop quietly
         _silence_stdout()
         return EXIT_BROKEN_PIPE
-    except OptionError as exc:  # a library's parameter is this command's --option
-        print(f"facecast: error: {exc.worded('--' + exc.option.replace('_', '-'))}",
-              file=sys.stderr)
-        return 2
-    except FacecastError as exc:
-        print(f"facecast: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
-        print(f"facecast: error: {where}{exc.strerror or exc}", file=sys.stderr)
+    except (FacecastError, OSError) as exc:  # OptionError is worded as the --option
+        print(f"facecast: error: {error_text(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -1,26 +1,102 @@
-"""What the facecast commands share: output lines, output checks, sizes, reading inputs."""
+"""What the facecast commands share: output lines, output checks, sizes, reading inputs,
+standard input and output (``-``)."""
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
 from facecast.adaptation.formats import ADAPTATION_FORMATS
-from facecast.codec.formats import CODEC_FORMATS, FormatRegistry
-from facecast.errors import FacecastError
+from facecast.codec.formats import CODEC_FORMATS, STREAM_NAME, FormatRegistry, Source
+from facecast.errors import FacecastError, OptionError
 from facecast.player.formats import PLAYER_FORMATS
 
-__all__ = ["aqos_path_for", "check_outputs", "face_with_tables", "note", "parse_size",
-           "read_animation", "registry", "resampled", "say"]
+__all__ = ["STDIO", "Output", "add_quiet", "aqos_path_for", "check_outputs", "error_text",
+           "face_with_tables", "input_source", "note", "output", "parse_size", "print_json",
+           "read_animation", "registry", "resampled", "say", "write_output"]
 
+#: The file name that means standard input (as an input) or standard output (as an output).
+STDIO = "-"
+
+
+@dataclass(frozen=True)
+class Output:
+    """Where a command's progress lines go: standard output; standard error when standard
+    output carries the command's data (``-o -``) or its JSON; nowhere with ``--quiet``.
+    Errors, warnings and notes always go to standard error."""
+
+    quiet: bool = False
+    to_stderr: bool = False
+
+    def say(self, *lines: str) -> None:
+        """Print progress lines (unless quiet)."""
+        if self.quiet:
+            return
+        stream = sys.stderr if self.to_stderr else sys.stdout
+        for line in lines:
+            print(line, file=stream)
+
+
+def output(args: argparse.Namespace, *, data_on_stdout: bool = False) -> Output:
+    """The Output of a command's arguments (``--quiet``); ``data_on_stdout`` when the
+    command writes its data or JSON on standard output, so progress goes to standard error."""
+    return Output(quiet=bool(getattr(args, "quiet", False)), to_stderr=data_on_stdout)
+
+
+def add_quiet(parser: argparse.ArgumentParser) -> None:
+    """Give a command that prints progress lines its ``-q``/``--quiet``."""
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="print no progress lines (errors and warnings still go to "
+                        "standard error)")
 
 
 def say(*lines: str) -> None:
-    """Print lines on standard output."""
-    for line in lines:
-        print(line)
+    """Print lines on standard output (a command without ``--quiet``)."""
+    Output().say(*lines)
+
+
+def print_json(value) -> None:
+    """One JSON value on one line of standard output (what ``--json`` prints, quiet or not)."""
+    import json
+
+    print(json.dumps(value, allow_nan=False))
+
+
+def error_text(exc: BaseException) -> str | None:
+    """The one line ``facecast: error: ...`` says for an error a command stops on; None for
+    an exception that is no such error (a bug, shown with its traceback)."""
+    if isinstance(exc, OptionError):  # a library's parameter is this command's --option
+        return exc.worded("--" + exc.option.replace("_", "-"))
+    if isinstance(exc, FacecastError):
+        return str(exc)
+    if isinstance(exc, OSError):
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        return f"{where}{exc.strerror or exc}"
+    return None
+
+
+def input_source(name: str | os.PathLike) -> Source:
+    """The input a command was given: standard input for ``-`` (read now), else the file."""
+    if os.fspath(name) == STDIO:
+        return Source.stream(sys.stdin.buffer.read(), STREAM_NAME)
+    return Source.file(name)
+
+
+def write_output(name: str | os.PathLike, data: bytes) -> None:
+    """Write a command's output: to standard output (binary) for ``-``, else atomically to
+    the file (a temporary file renamed into place)."""
+    from facecast.fileio import write_bytes_atomic
+
+    if os.fspath(name) == STDIO:
+        sys.stdout.flush()  # any text before the bytes stays before them
+        sys.stdout.buffer.write(data)
+        sys.stdout.buffer.flush()
+    else:
+        write_bytes_atomic(name, data)
 
 
 def note(text: str) -> None:
@@ -39,8 +115,13 @@ def check_outputs(outputs: list, inputs: list) -> None:
     or that would overwrite an input."""
     seen: dict[Path, str] = {}
     for name in inputs:
-        seen[Path(name).resolve()] = f"the input {name}"
+        if os.fspath(name) != STDIO:
+            seen[Path(name).resolve()] = f"the input {name}"
+    if sum(os.fspath(name) == STDIO for name in outputs) > 1:
+        raise FacecastError("only one output can be standard output (-)")
     for name in outputs:
+        if os.fspath(name) == STDIO:
+            continue
         path = Path(name)
         if path.is_dir():
             raise FacecastError(f"{name}: is a folder; expected a file to write")
@@ -62,7 +143,7 @@ def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
     return parse_picture_size(text, option)
 
 
-def read_animation(path: str | os.PathLike, reader: str | None = None):
+def read_animation(path: str | os.PathLike | Source, reader: str | None = None):
     """A FapSequence from an ASCII .fap file or a binary .fba bitstream, recognised by the
     registry (content first, name second); any other file is named for what it is."""
     return registry().load(path, "fap", "fba", reader=reader)

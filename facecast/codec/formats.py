@@ -1,11 +1,15 @@
 """The file-format registry: for each kind of file, one place that sniffs, loads and describes it.
 
 A :class:`FileFormat` says how to recognise a file from its first bytes (and, failing that, its
-name), how to load it and how to describe it. Each layer lists the formats it owns
-(:data:`CODEC_FORMATS` here, ``ADAPTATION_FORMATS`` in facecast.adaptation.formats,
-``PLAYER_FORMATS`` in facecast.player.formats), and a :class:`FormatRegistry` is an immutable
-table built from such lists by whoever needs one. Files facecast only recognises (videos,
-pictures, web pages) are listed too, so that a wrong file is called by its real name.
+name), how to load it and how to describe it. Loaders and describers read a :class:`Source`: a
+file on disk or bytes from a stream (standard input), named the way errors should name it. A
+describer returns the facts as a dict of JSON values (for scripts) and the format's ``text``
+function makes the lines for people from that dict, so that the two never disagree. Each layer
+lists the formats it owns (:data:`CODEC_FORMATS` here, ``ADAPTATION_FORMATS`` in
+facecast.adaptation.formats, ``PLAYER_FORMATS`` in facecast.player.formats), and a
+:class:`FormatRegistry` is an immutable table built from such lists by whoever needs one.
+Files facecast only recognises (videos, pictures, web pages) are listed too, so that a wrong
+file is called by its real name.
 """
 
 from __future__ import annotations
@@ -23,18 +27,72 @@ from facecast.errors import FacecastError
 #: How many leading bytes a sniffer sees.
 HEAD_BYTES = 8192
 
+#: How a file that came from a stream (standard input) is named in errors and descriptions.
+STREAM_NAME = "standard input"
+
 Sniffer = Callable[[bytes], bool]
-Loader = Callable[[Path], Any]
-Describer = Callable[[Path], list[tuple[str, str]]]
+Loader = Callable[["Source"], Any]
+#: The facts about a file: JSON values (str, int, float, bool, None, lists and dicts of them).
+Describer = Callable[["Source"], dict[str, Any]]
+#: The lines for people, made from a describer's facts.
+Texter = Callable[[dict[str, Any]], list[str]]
 
 
 class WrongFormatError(FacecastError):
     """A file of another kind than the one expected (named by what it really is)."""
 
 
+class Source:
+    """A file to read: a path on disk (read when first needed) or bytes from a stream, with the
+    name errors give it and the folder its relative references resolve in."""
+
+    def __init__(self, name: str, path: Path | None = None, data: bytes | None = None,
+                 folder: Path | None = None) -> None:
+        self.name = name
+        self.path = path
+        self._data = data
+        self.folder = folder if folder is not None else (path.parent if path is not None
+                                                         else Path.cwd())
+
+    @classmethod
+    def file(cls, path: str | os.PathLike) -> Source:
+        """The file at ``path``, named by its path."""
+        return cls(os.fspath(path), Path(path))
+
+    @classmethod
+    def stream(cls, data: bytes, name: str = STREAM_NAME) -> Source:
+        """Bytes read from a stream; references resolve in the current folder."""
+        return cls(name, None, bytes(data))
+
+    @classmethod
+    def of(cls, file: str | os.PathLike | Source) -> Source:
+        """``file`` itself if it is a Source, else the file at that path."""
+        return file if isinstance(file, Source) else cls.file(file)
+
+    def head(self, size: int = HEAD_BYTES) -> bytes:
+        """The first bytes, with a clear error naming the file when it cannot be read."""
+        if self._data is not None:
+            return self._data[:size]
+        return read_head(self.path, size)
+
+    def data(self) -> bytes:
+        """Every byte (read once), with a clear error naming the file when it cannot be read."""
+        if self._data is None:
+            self.head(0)  # a missing file or a folder is named as such
+            try:
+                self._data = self.path.read_bytes()
+            except OSError as exc:
+                raise FacecastError(f"{self.name}: cannot read: {exc.strerror or exc}") from None
+        return self._data
+
+    def __repr__(self) -> str:
+        return f"Source({self.name!r})"
+
+
 @dataclass(frozen=True)
 class FileFormat:
-    """One kind of file: its name, title, file name endings, sniffer, loader and describer."""
+    """One kind of file: its name, title, file name endings, sniffer, loader, describer (the
+    facts, a dict) and text (the facts as lines for people)."""
 
     name: str
     title: str
@@ -42,6 +100,7 @@ class FileFormat:
     sniff: Sniffer
     load: Loader | None = None
     describe: Describer | None = None
+    text: Texter | None = None
     #: True for files facecast writes and reads; False for those it only recognises.
     native: bool = True
 
@@ -153,47 +212,41 @@ def _wav(head: bytes) -> bool:
 
 
 # ---------------------------------------------------------------------------------- loaders
-def _load_fap(path: Path):
-    from facecast.codec.fap_text import read_fap
+def _load_fap(source: Source):
+    from facecast.codec.fap_text import parse_fap
 
-    return read_fap(path)
-
-
-def _load_fba(path: Path):
-    from facecast.codec.fba import read_fba
-
-    return read_fba(path)
+    return parse_fap(source.data(), source.name)
 
 
-def _load_face(path: Path):
-    from facecast.codec.face_xml import read_face
+def _load_fba(source: Source):
+    from facecast.codec.fba import decode_fba
 
-    return read_face(path)
-
-
-def _load_mesh(path: Path):
-    from facecast.codec.mesh_files import load_meshes
-
-    return load_meshes(path)
+    return decode_fba(source.data(), source.name)
 
 
-def _load_gbsd(path: Path):
+def _load_face(source: Source):
+    from facecast.codec.face_xml import face_from_xml
+
+    return face_from_xml(source.data(), source.name, base_dir=source.folder)
+
+
+def _load_gbsd(source: Source):
     from facecast.xml_safety import parse_xml_bytes
 
-    return parse_xml_bytes(path.read_bytes(), path, what="gBSD")
+    return parse_xml_bytes(source.data(), source.name, what="gBSD")
 
 
 CODEC_FORMATS: tuple[FileFormat, ...] = (
     FileFormat("fba", "MPEG-4 FAP bitstream (FBA)", (".fba",), _fba, _load_fba,
-               describe.describe_fba_file),
+               describe.describe_fba, describe.fba_text),
     FileFormat("fap", "ASCII FAP animation", (".fap",), looks_like_fap, _load_fap,
-               describe.describe_fap),
+               describe.describe_fap, describe.fap_text),
     FileFormat("face", "face definition (FDP)", (".xml",), _face_definition, _load_face,
-               describe.describe_face),
+               describe.describe_face, describe.face_text),
     FileFormat("gbsd", "MPEG-21 gBSD (bitstream syntax description)", (".gbsd.xml",), _gbsd,
-               _load_gbsd, describe.describe_gbsd),
+               _load_gbsd, describe.describe_gbsd, describe.gbsd_text),
     FileFormat("mesh", "mesh file", (".obj", ".ply", ".gltf", ".glb", ".stl", ".off"), _mesh,
-               _load_mesh, describe.describe_mesh),
+               describe.load_mesh_source, describe.describe_mesh, describe.mesh_text),
     FileFormat("mp4", "MP4 video", (".mp4", ".m4v", ".mov"), _mp4, native=False),
     FileFormat("webm", "WebM video", (".webm",), _webm, native=False),
     FileFormat("png", "PNG picture", (".png",), _png, native=False),
@@ -248,35 +301,58 @@ class FormatRegistry:
                 return fmt
         return None
 
-    def identify(self, path: str | os.PathLike) -> FileFormat | None:
-        """The format of a file on disk; None if unknown."""
-        return self.identify_bytes(read_head(path), path)
+    def identify(self, file: str | os.PathLike | Source) -> FileFormat | None:
+        """The format of a file on disk (or a Source); None if unknown."""
+        source = Source.of(file)
+        return self.identify_bytes(source.head(), source.path or "")
 
-    def expect(self, path: str | os.PathLike, *names: str, reader: str | None = None,
+    def expect(self, file: str | os.PathLike | Source, *names: str, reader: str | None = None,
                hint: dict[str, str] | None = None) -> FileFormat:
         """The file's format if it is one of ``names``, else a WrongFormatError naming it.
 
         ``reader`` words what refuses the file ("encode"); ``hint`` maps a found format to a
         suggestion ("decode" for an .fba given to encode).
         """
-        found = self.identify(path)
+        source = Source.of(file)
+        found = self.identify(source)
         if found is not None and found.name in names:
             return found
         wanted = " or ".join(self._wanted(n) for n in names)
         who = f"{reader} reads {wanted}" if reader else f"expected {wanted}"
         if found is None:
-            raise WrongFormatError(f"{os.fspath(path)}: not a file facecast knows; {who}")
+            raise WrongFormatError(f"{source.name}: not a file facecast knows; {who}")
         advice = f" (did you mean {hint[found.name]}?)" if hint and found.name in hint else ""
-        raise WrongFormatError(f"{os.fspath(path)} is {article(found.title)}; {who}{advice}")
+        raise WrongFormatError(f"{source.name} is {article(found.title)}; {who}{advice}")
 
-    def load(self, path: str | os.PathLike, *names: str, reader: str | None = None,
+    def load(self, file: str | os.PathLike | Source, *names: str, reader: str | None = None,
              hint: dict[str, str] | None = None) -> Any:
         """Load a file of one of the given formats (any loadable one if none is given)."""
+        source = Source.of(file)
         names = names or tuple(f.name for f in self.formats if f.load is not None)
-        fmt = self.expect(path, *names, reader=reader, hint=hint)
+        fmt = self.expect(source, *names, reader=reader, hint=hint)
         if fmt.load is None:
-            raise WrongFormatError(f"{os.fspath(path)}: facecast cannot read {fmt.title} files")
-        return fmt.load(Path(path))
+            raise WrongFormatError(f"{source.name}: facecast cannot read {fmt.title} files")
+        return fmt.load(source)
+
+    def describe(self, file: str | os.PathLike | Source, reader: str = "facecast"
+                 ) -> tuple[FileFormat, dict[str, Any]]:
+        """The format of a file and its facts (``file``, ``format``, then the describer's);
+        a WrongFormatError naming what the file is when no describer knows it (``reader``
+        words who describes)."""
+        source = Source.of(file)
+        fmt = self.identify(source)
+        kinds = ", ".join(f.title for f in self.formats if f.describe is not None)
+        if fmt is None:
+            raise WrongFormatError(f"{source.name}: not a file facecast knows ({reader} "
+                                   f"describes {kinds})")
+        if fmt.describe is None:
+            raise WrongFormatError(f"{source.name} is {article(fmt.title)}, which facecast does "
+                                   f"not read ({reader} describes {kinds})")
+        return fmt, {"file": source.name, "format": fmt.name, **fmt.describe(source)}
+
+    def lines(self, facts: dict[str, Any]) -> list[str]:
+        """The lines for people of a file's facts (as :meth:`describe` gives them)."""
+        return self[facts["format"]].text(facts)
 
     def _wanted(self, name: str) -> str:
         fmt = self._by_name.get(name)
