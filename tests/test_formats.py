@@ -3,6 +3,7 @@ give it by mistake, from their content first and their name second."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -122,3 +123,157 @@ def test_missing_files_and_folders_are_named(tmp_path):
 def test_format_names_are_unique():
     with pytest.raises(ValueError):
         FormatRegistry(CODEC_FORMATS + CODEC_FORMATS[:1])
+
+
+# ------------------------------------------------------------------ the commands (issue 11)
+def _cli(*args: str, stdin: bytes | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "facecast", *args], capture_output=True,
+                          input=stdin, cwd=REPO, timeout=300)
+
+
+def test_every_command_names_a_wrong_file_for_what_it_is(demo, tmp_path):
+    """The examples of issue 11 point 7: one line naming the real kind, exit 2, no output."""
+    never = tmp_path / "never"
+    cases = [
+        (["encode", str(demo / "demo.fba"), "-o", f"{never}.fba"],
+         f"{demo / 'demo.fba'} is an MPEG-4 FAP bitstream (FBA); encode reads ASCII FAP "
+         "animation (.fap) (did you mean decode?)"),
+        (["decode", str(demo / "demo.fap"), "-o", f"{never}.fap"],
+         f"{demo / 'demo.fap'} is an ASCII FAP animation; decode reads MPEG-4 FAP bitstream "
+         "(FBA) (.fba) (did you mean encode?)"),
+        (["info", str(demo / "demo.mp4")], f"{demo / 'demo.mp4'} is an MP4 video, which "
+         "facecast does not read"),
+        (["render", str(demo / "demo.fap"), "--face", str(demo / "face-2d.xml"), "-o",
+          f"{never}.mp4"], f"{demo / 'face-2d.xml'} is a 2D face; expected face definition "
+         "(FDP) (.xml) (did you mean render --mode 2d?)"),
+    ]
+    for args, message in cases:
+        result = _cli(*args)
+        err = result.stderr.decode()
+        assert result.returncode == 2, (args, err)
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"facecast: error: {message}"), err
+        assert "expected a header" not in err and "Traceback" not in err
+    assert not list(tmp_path.iterdir()), "a refused input wrote nothing"
+
+
+def test_info_describes_every_file_facecast_writes(demo, tmp_path):
+    """info takes several files: one block each, in order, separated by a blank line."""
+    import trimesh
+
+    skin = tmp_path / "skin.obj"
+    trimesh.creation.icosphere(subdivisions=1).export(skin)
+    schemas = REPO / "facecast" / "schemas"
+    files = [demo / "face-2d.xml", demo / "demo-scalable.aqos.xml", schemas / "ued" / "pda.xml",
+             schemas / "ucd" / "default.xml", skin, demo / "face.xml", demo / "demo.gbsd.xml"]
+    result = _cli("info", *map(str, files))
+    assert result.returncode == 0, result.stderr
+    blocks = result.stdout.decode().split("\n\n")
+    assert [b.splitlines()[0] for b in blocks] == [f"file:      {f}" for f in files]
+    kinds = [b.splitlines()[1] for b in blocks]
+    assert kinds[0].startswith("kind:      2D face") and "AQoS" in kinds[1]
+    assert "usage environment" in kinds[2] and "universal constraints" in kinds[3]
+    assert kinds[4] == "kind:      mesh file (obj)" and "42 vertices" in blocks[4]
+    assert "80 triangles" in blocks[4]  # an icosphere of one subdivision: 42 and 80
+
+
+def test_info_goes_on_after_a_file_it_cannot_describe(demo, tmp_path):
+    junk = tmp_path / "notes.txt"
+    junk.write_text("hello")
+    files = [demo / "demo.fap", tmp_path / "absent.fba", demo / "demo.webm", junk,
+             demo / "demo.fba"]
+    result = _cli("info", *map(str, files))
+    assert result.returncode == 2
+    errors = result.stderr.decode().splitlines()
+    assert len(errors) == 3
+    assert errors[0] == f"facecast: error: {tmp_path / 'absent.fba'}: no such file"
+    assert errors[1].startswith(f"facecast: error: {demo / 'demo.webm'} is a WebM video")
+    assert errors[2].startswith(f"facecast: error: {junk}: not a file facecast knows")
+    blocks = result.stdout.decode().split("\n\n")
+    assert [b.splitlines()[0] for b in blocks] == [f"file:      {demo / 'demo.fap'}",
+                                                   f"file:      {demo / 'demo.fba'}"]
+    # as JSON: one object per file and line, the failures too
+    result = _cli("info", "--json", *map(str, files))
+    objects = [json.loads(line) for line in result.stdout.decode().splitlines()]
+    assert result.returncode == 2 and [o["file"] for o in objects] == list(map(str, files))
+    assert [("error" in o) for o in objects] == [False, True, True, True, False]
+
+
+def test_info_json_and_text_say_the_same(demo):
+    """Every describer's facts are what the file holds, and the text is made from them."""
+    from facecast.cli.common import registry
+    from facecast.codec.face_xml import read_face
+    from facecast.codec.fap_text import read_fap
+    from facecast.codec.fba import read_fba
+
+    names = ["demo.fap", "demo.fba", "demo-scalable.fba", "demo.gbsd.xml", "face.xml",
+             "face-2d.xml", "demo-scalable.aqos.xml"]
+    result = _cli("info", "--json", *(str(demo / n) for n in names))
+    assert result.returncode == 0, result.stderr
+    objects = [json.loads(line) for line in result.stdout.decode().splitlines()]
+    text = _cli("info", *(str(demo / n) for n in names)).stdout.decode().split("\n\n")
+    for name, facts, block in zip(names, objects, text, strict=True):
+        assert facts["file"] == str(demo / name)
+        assert registry().lines(facts) == block.splitlines(), name
+    fap, fba, scalable, gbsd, face = objects[:5]
+    seq = read_fap(demo / "demo.fap")
+    assert (fap["frames"], fap["fps"]) == (seq.n_frames, seq.fps)
+    assert fap["active_faps"] == seq.active_faps().tolist()
+    jaw = next(f for f in fap["faps"] if f["number"] == 3)
+    assert (jaw["min"], jaw["max"]) == (seq.values[:, 2].min(), seq.values[:, 2].max())
+    for facts, stream in ((fba, "demo.fba"), (scalable, "demo-scalable.fba")):
+        decoded = read_fba(demo / stream)
+        assert facts["frames"] == decoded.n_frames and facts["size"] == (demo / stream).stat(
+            ).st_size
+    assert scalable["layout"] == "scalable" and len(scalable["layers"]) > 1
+    assert gbsd["units"] == 7 and gbsd["stream"] == "demo.fba"
+    model = read_face(demo / "face.xml")
+    assert (face["vertices"], face["triangles"]) == (model.n_vertices, model.n_faces)
+    assert face["feature_points"] == 84 and face["missing_feature_points"] == []
+
+
+def test_info_shows_what_encode_gbsd_does_to_a_stream(demo, tmp_path):
+    """Issue 11 point 14: quantiser, intra period, plane start codes and segments in info;
+    a plane start code is the byte-aligned 0x000001BB of ISO/IEC 14496-2."""
+    source = demo / "demo.fap"
+    plain, marked = tmp_path / "plain.fba", tmp_path / "marked.fba"
+    assert _cli("encode", str(source), "-o", str(plain), "--quant", "3",
+                "--intra", "10").returncode == 0
+    assert _cli("encode", str(source), "-o", str(marked), "--quant", "3", "--intra", "10",
+                "--gbsd", str(tmp_path / "marked.gbsd.xml")).returncode == 0
+    described = _cli("info", "--json", str(plain), str(marked)).stdout.decode().splitlines()
+    p, m = map(json.loads, described)
+    frames = p["frames"]
+    assert frames == 125
+    for facts, path in ((p, plain), (m, marked)):
+        assert facts["fap_quant"] == 3 and facts["intra_period"] == 10
+        assert facts["intra_frames"] == list(range(0, frames, 10))
+        assert facts["plane_start_codes"] == path.read_bytes().count(b"\x00\x00\x01\xbb")
+    assert m["plane_start_codes"] == frames and p["plane_start_codes"] < frames
+    assert m["size"] > p["size"]
+    text = _cli("info", str(marked)).stdout.decode()
+    assert "quantiser: fap_quant 3" in text and "intra:     every 10 frames" in text
+    assert f"planes:    {frames} plane start codes (one before every frame" in text
+    # the scalable layout: segments of --segment-frames frames
+    scalable = tmp_path / "scalable.fba"
+    assert _cli("encode", str(source), "-o", str(scalable), "--scalable", "--segment-frames",
+                "50").returncode == 0
+    facts = json.loads(_cli("info", "--json", str(scalable)).stdout)
+    assert (facts["segment_frames"], facts["segments"]) == (50, 3)
+    assert "segments:  3 of at most 50 frames" in _cli("info", str(scalable)).stdout.decode()
+    help_text = _cli("encode", "--help").stdout.decode()
+    assert "plane start code" in help_text and "+37 %" in help_text
+
+
+def test_info_reads_standard_input(demo):
+    for name in ("demo.fap", "demo.fba", "demo.gbsd.xml", "face.xml"):
+        data = (demo / name).read_bytes()
+        piped = _cli("info", "-", stdin=data)
+        named = _cli("info", str(demo / name))
+        assert piped.returncode == 0, piped.stderr
+        assert piped.stdout.decode().splitlines()[0] == "file:      standard input"
+        assert piped.stdout.decode().splitlines()[1:] == named.stdout.decode().splitlines()[1:]
+    refused = _cli("encode", "-", "-o", "-", stdin=(demo / "demo.fba").read_bytes())
+    assert refused.returncode == 2 and refused.stdout == b""
+    assert refused.stderr.decode().startswith("facecast: error: standard input is an MPEG-4 "
+                                              "FAP bitstream")

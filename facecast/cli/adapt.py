@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from facecast.cli.common import aqos_path_for, check_outputs, say
+from facecast.cli.common import add_quiet, aqos_path_for, check_outputs, output, print_json
 from facecast.errors import FacecastError
 
 
@@ -20,6 +20,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _adapt(args: argparse.Namespace) -> int:
+    say = output(args, data_on_stdout=args.json).say  # none with --quiet
     from facecast.adaptation.context import read_context
     from facecast.adaptation.decision import aqos_from_xml
     from facecast.adaptation.engine import adapt, parse_loa, unconstrained_context
@@ -46,7 +47,7 @@ def _adapt(args: argparse.Namespace) -> int:
                    path=source, gbsd_path=gbsd_path)
     if aqos is None:
         say(f"note: no {aqos_file.name} beside the stream: its AQoS was measured now")
-    if args.explain:
+    if args.explain and not args.json:
         say(*result.decision.explanation)
     write_bytes_atomic(args.output, result.bitstream)
     if args.gbsd_out:
@@ -59,7 +60,24 @@ def _adapt(args: argparse.Namespace) -> int:
         f"{'' if result.decision.feasible else '; no choice met every limit'})")
     if args.gbsd_out:
         say(f"wrote {args.gbsd_out}  (the adapted stream's gBSD)")
+    if args.json:
+        print_json(decision_facts(result, context.name, args, len(data)))
     return 0
+
+
+def decision_facts(result, context: str, args: argparse.Namespace, size: int) -> dict:
+    """The decision (and with --explain its explanation) as JSON values, for scripts."""
+    from facecast.codec.describe import finite
+
+    decision = result.decision
+    facts = {"input": args.input, "output": args.output, "context": context,
+             "chosen": result.summary(), "feasible": bool(decision.feasible),
+             "values": {k: finite(v) for k, v in decision.values.items()},
+             "outputs": {k: finite(v) for k, v in decision.outputs.items()},
+             "bytes": len(result.bitstream), "input_bytes": size}
+    if args.explain:
+        facts["explanation"] = list(decision.explanation)
+    return facts
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -75,9 +93,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gbsd-out", help="also write the adapted stream's gBSD")
     p.add_argument("--explain", action="store_true",
                    help="print the candidates the decision rejected and why")
+    p.add_argument("--json", action="store_true", help="print the decision (with --explain, "
+                   "its explanation too) as one JSON object; progress lines go to standard error")
     p.add_argument("--loa", help="override: a level (high, medium, low, verylow) or per region, "
                    "e.g. jaw=high,eyes=low")
     p.add_argument("--fps", type=float, help="override: the frame rate (full or half)")
     p.add_argument("--aqos", help="the stream's AQoS (default: STEM.aqos.xml beside it)")
     p.add_argument("--stylesheet", help="an XSLT of your own instead of the packaged one")
+    add_quiet(p)
     p.set_defaults(func=run)

@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from facecast.cli.common import say
+from facecast.cli.common import add_quiet, output, say
 from facecast.errors import FacecastError
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the main job on the built-in default face."""
+    say = output(args).say  # progress lines: none with --quiet
     from facecast.adaptation.aqos import compute_aqos
     from facecast.adaptation.context import PROFILES
     from facecast.adaptation.decision import aqos_to_xml
@@ -75,11 +76,11 @@ def run(args: argparse.Namespace) -> int:
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     for row in rows:
         say("  " + "  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)))
-    _demo_players(out, face, anim)
+    _demo_players(out, face, anim, say)
     return 0
 
 
-def _demo_players(out: Path, face, anim) -> None:
+def _demo_players(out: Path, face, anim, say=say) -> None:
     """The demo's pictures: 3D and warped 2D videos, animated and Gouraud SVG, index.html."""
     from facecast.animation.fat import build_fat
     from facecast.fileio import write_text_atomic
@@ -149,4 +150,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="facecast-demo", help="output folder (default ./facecast-demo)")
     p.add_argument("--triangles", type=int, default=10_000,
                    help="resolution of the default face (default 10000)")
+    add_quiet(p)
     p.set_defaults(func=run)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from facecast.cli.common import face_with_tables, note, parse_size, say
+from facecast.cli.common import add_quiet, face_with_tables, note, output, parse_size
 from facecast.player.size import DEFAULT_SIZE
 
 __all__ = ["register", "run"]
@@ -14,6 +14,7 @@ __all__ = ["register", "run"]
 
 def run(args: argparse.Namespace) -> int:
     """Build the 2D face of a face definition and write it with its layer images."""
+    say = output(args).say  # progress lines: none with --quiet
     from facecast.player.face2d_build import build_face2d
     from facecast.player.face2d_io import write_face2d
 
@@ -50,4 +51,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, metavar="FACE2D.xml")
     p.add_argument("--size", default=f"{DEFAULT_SIZE[0]}x{DEFAULT_SIZE[1]}", metavar="WxH",
                    help="portrait size in pixels (default 640x480)")
+    add_quiet(p)
     p.set_defaults(func=run)

@@ -6,12 +6,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from facecast.cli.common import note, say
+from facecast.cli.common import add_quiet, note, output
 from facecast.errors import FacecastError
 
 
 def run(args: argparse.Namespace) -> int:
     """Build a face definition with automatic animation tables from meshes and feature points."""
+    say = output(args).say  # progress lines: none with --quiet
     from facecast.animation.fat import build_fat
     from facecast.codec.face_xml import write_face
     from facecast.codec.feature_point_file import read_feature_points
@@ -58,4 +59,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, metavar="FACE.xml")
     p.add_argument("--skin", help="name of the skin mesh (default: 'skin', else the largest)")
     p.add_argument("--name", help="name of the face")
+    add_quiet(p)
     p.set_defaults(func=run)

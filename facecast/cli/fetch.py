@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from facecast.cli.common import say
+from facecast.cli.common import add_quiet, output
 
 
 def decision_text(decision: dict) -> str:
@@ -17,6 +17,7 @@ def decision_text(decision: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Fetch a stream adapted to a device profile or UED from an adaptation server."""
+    say = output(args).say  # progress lines: none with --quiet
     from facecast.adaptation.client import fetch_to_file
 
     size, decision = fetch_to_file(args.url, args.context, args.output, loa=args.loa,
@@ -39,4 +40,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fps", type=float, help="frame rate (the stream's, or half of it)")
     p.add_argument("--timeout", type=float, default=30.0, metavar="SECONDS",
                    help="give up after this long (default 30)")
+    add_quiet(p)
     p.set_defaults(func=run)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from facecast.cli.common import face_with_tables, read_animation, say
+from facecast.cli.common import add_quiet, face_with_tables, output, read_animation
 from facecast.errors import FacecastError
 from facecast.mpeg4.visemes import EXPRESSION_FIELD_MAX, VISEME_FIELD_MAX
 
@@ -47,6 +47,7 @@ def _int_fields(text: str, option: str, maxima: tuple[int, ...]) -> list[int]:
 
 def run(args: argparse.Namespace) -> int:
     """Write the face deformed by FAP values or by one frame of an animation."""
+    say = output(args).say  # progress lines: none with --quiet
     from facecast.animation.engine import Deformer
     from facecast.codec.mesh_files import save_meshes
     from facecast.model.face_model import Mesh
@@ -101,4 +102,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--expression", metavar="E1,I1,E2,I2",
                    help="FAP 2: two expressions with intensities")
     p.add_argument("-o", "--output", required=True, metavar="POSE.obj")
+    add_quiet(p)
     p.set_defaults(func=run)

@@ -8,12 +8,13 @@ import os
 from pathlib import Path
 
 from facecast.cli.common import (
+    add_quiet,
     face_with_tables,
+    output,
     parse_size,
     read_animation,
     registry,
     resampled,
-    say,
 )
 from facecast.errors import FacecastError
 from facecast.player.size import DEFAULT_SIZE
@@ -65,6 +66,7 @@ def _write(frames, output, kind: str, fps: float) -> int:
 
 
 def _run_2d(args: argparse.Namespace) -> int:
+    say = output(args).say  # progress lines: none with --quiet
     from facecast.player.warp2d import render_animation
 
     width, height = parse_size(getattr(args, "size", None) or "640x480")
@@ -83,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
 
     args: animation, face, output, size ('640x480'), fps (None: the animation's), view, mode.
     """
+    say = output(args).say  # progress lines: none with --quiet
     if getattr(args, "mode", "3d") == "2d":
         return _run_2d(args)
     from facecast.player.render3d import render_animation
@@ -119,4 +122,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mode", choices=("3d", "2d"), default="3d",
                    help="3d: the software renderer; 2d: the warped portrait for weak devices "
                    "(FACE may also be a 2D face file from facecast face2d)")
+    add_quiet(p)
     p.set_defaults(func=run)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from facecast.cli.common import face_with_tables, parse_size, read_animation, say
+from facecast.cli.common import add_quiet, face_with_tables, output, parse_size, read_animation
 from facecast.errors import FacecastError
 from facecast.player.camera import VIEWS
 from facecast.player.size import DEFAULT_SIZE
@@ -16,6 +16,7 @@ __all__ = ["register", "run"]
 def run(args: argparse.Namespace) -> int:
     """Write an animation on a face as an animated SVG (or, with --gouraud-frame, a
     Gouraud-shaded still of one frame)."""
+    say = output(args).say  # progress lines: none with --quiet
     from facecast.fileio import write_text_atomic
     from facecast.player.svg import animated_svg, gouraud_svg
 
@@ -60,4 +61,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gouraud-frame", type=int, metavar="N",
                    help="write a Gouraud-shaded still of frame N instead of the animation")
     p.add_argument("--raw", metavar="RAW.svg", help="also write the unoptimised SVG")
+    add_quiet(p)
     p.set_defaults(func=run)
