@@ -259,3 +259,121 @@ def test_library_errors_are_worded_by_the_command(tmp_path, capsys, monkeypatch)
     capsys.readouterr()
     assert main(["play", str(anim), "--face", str(face), "--fps", "1e9"]) == 2
     assert "facecast: error: --fps 1e+09: play at 0.01 to 1000" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ issue 11: output for scripts
+def test_dash_is_standard_input_and_output_through_real_pipes(tmp_path, xface_files):
+    """`cat x.fap | encode - -o - | decode - -o - | info -`: real pipes; the bytes on each
+    pipe are those the command writes to a file, the progress lines go to standard error."""
+    import os
+
+    source = next(p for p in xface_files if p.name == "joy.fap")
+    stream, back = tmp_path / "joy.fba", tmp_path / "joy.fap"
+    assert run("encode", str(source), "-o", str(stream)).returncode == 0
+    assert run("decode", str(stream), "-o", str(back)).returncode == 0
+    cmd = [sys.executable, "-m", "facecast"]
+    with open(source, "rb") as feed:
+        enc = subprocess.Popen(cmd + ["encode", "-", "-o", "-"], stdin=feed,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+    dec = subprocess.Popen(cmd + ["decode", "-", "-o", "-"], stdin=enc.stdout,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+    enc.stdout.close()
+    decoded, dec_err = dec.communicate(timeout=300)
+    enc_err = enc.stderr.read().decode()
+    assert enc.wait(timeout=300) == 0 and dec.returncode == 0, (enc_err, dec_err)
+    # the same frames; the header names the source (standard input, not the file's stem)
+    head, body = decoded.split(b"\n", 1)
+    assert body == back.read_bytes().split(b"\n", 1)[1]
+    assert head.split()[-2:] == back.read_bytes().split(b"\n", 1)[0].split()[-2:]
+    assert enc_err.startswith("wrote standard output  (") and "kbit/s" in enc_err
+    assert dec_err.decode().startswith("wrote standard output  (")
+    assert not (tmp_path / "-").exists(), "no file named -"
+    # decode x.fba -o -, and encode - -o - alone: the same bytes as the files
+    result = subprocess.run(cmd + ["decode", str(stream), "-o", "-"], capture_output=True,
+                            timeout=300)
+    assert result.returncode == 0 and result.stdout == back.read_bytes()
+    result = subprocess.run(cmd + ["encode", "-", "-o", "-"], input=source.read_bytes(),
+                            capture_output=True, timeout=300)
+    assert result.returncode == 0 and result.stdout == stream.read_bytes()
+    # cat x.fap | facecast info -
+    shell = subprocess.run(f"cat {source} | {sys.executable} -m facecast info -", shell=True,
+                           capture_output=True, text=True, timeout=300, env=os.environ)
+    assert shell.returncode == 0, shell.stderr
+    assert shell.stdout.splitlines()[:2] == ["file:      standard input",
+                                             "kind:      ASCII FAP file"]
+    assert f"frames:    {read_fap(source).n_frames}" in shell.stdout
+
+
+def test_quiet_prints_nothing_but_errors(tmp_path, xface_files):
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    for name in ("encode", "decode", "adapt", "fat", "pose", "render", "face2d", "svg", "demo",
+                 "fetch"):
+        options = {o for a in sub.choices[name]._actions for o in a.option_strings}
+        assert {"-q", "--quiet"} <= options, name
+    source = next(p for p in xface_files if p.name == "joy.fap")
+    stream, back = tmp_path / "joy.fba", tmp_path / "joy.fap"
+    loud = run("encode", str(source), "-o", str(stream))
+    assert loud.stdout.startswith(f"wrote {stream}")
+    for args in (["encode", str(source), "-o", str(stream), "--gbsd",
+                  str(tmp_path / "joy.gbsd.xml"), "--quiet"],
+                 ["decode", str(stream), "-o", str(back), "-q"]):
+        result = run(*args)
+        assert result.returncode == 0 and result.stdout == "" and result.stderr == "", args
+    assert read_fap(back).n_frames == read_fap(source).n_frames
+    # errors still say what went wrong
+    result = run("encode", str(source), "-o", str(tmp_path / "x.fba"), "--quant", "40", "-q")
+    assert result.returncode == 2 and "1..31" in result.stderr and result.stdout == ""
+
+
+def test_profiles_lists_the_shipped_device_profiles():
+    import json
+    import math
+
+    from facecast.adaptation.context import PROCESSING_BUDGETS, PROFILES, read_context
+
+    result = run("profiles")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0].split()[:3] == ["profile", "display", "renders"]
+    rows = {line.split()[0]: line for line in lines[1:len(PROFILES) + 1]}
+    assert list(rows) == list(PROFILES)
+    objects = [json.loads(line) for line in run("profiles", "--json").stdout.splitlines()]
+    assert [o["profile"] for o in objects] == list(PROFILES)
+    for facts in objects:
+        ctx = read_context(facts["profile"])
+        budget = PROCESSING_BUDGETS[facts["processing_class"]]
+        assert facts["processing_budget"] == (None if math.isinf(budget) else budget)
+        assert facts["bandwidth"] == ctx.bandwidth and facts["display"] == list(ctx.display)
+        assert sorted(facts["rendering"]) == sorted(ctx.rendering)
+        row = rows[facts["profile"]]
+        assert f"{facts['display'][0]}x{facts['display'][1]}" in row
+        assert f"class {facts['processing_class']}" in row and f"{ctx.bandwidth:,.0f}" in row
+
+
+def test_adapt_explain_json_is_the_decision(tmp_path):
+    import json
+
+    from facecast.codec.fap_text import write_fap
+    from facecast.codec.fba.scalable import decode_scalable
+    from tests.conftest import all_faps_sequence
+
+    source, stream, gbsd = tmp_path / "in.fap", tmp_path / "in.fba", tmp_path / "in.gbsd.xml"
+    write_fap(all_faps_sequence(200), source)
+    assert run("encode", str(source), "-o", str(stream), "--scalable", "--gbsd",
+               str(gbsd)).returncode == 0
+    out = tmp_path / "pda.fba"
+    result = run("adapt", str(stream), "--gbsd", str(gbsd), "--context", "pda", "-o", str(out),
+                 "--explain", "--json")
+    assert result.returncode == 0, result.stderr
+    facts = json.loads(result.stdout)  # standard output holds the one object, nothing else
+    assert facts["context"] == "pda" and facts["bytes"] == out.stat().st_size
+    assert facts["input_bytes"] == stream.stat().st_size
+    assert facts["explanation"] and "candidates" in facts["explanation"][0]
+    assert facts["outputs"]["COST"] <= 700  # pda: processing class 2, 700 FAP values/s
+    got = decode_scalable(out.read_bytes())
+    assert facts["chosen"]["fps"] == f"{got.fps:g}"
+    assert result.stderr.startswith(f"wrote {out}")
+    text = run("adapt", str(stream), "--gbsd", str(gbsd), "--context", "pda", "-o", str(out),
+               "--explain")
+    assert text.stdout.splitlines()[:len(facts["explanation"])] == facts["explanation"]
