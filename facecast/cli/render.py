@@ -53,7 +53,7 @@ def _face2d(path: str | os.PathLike, width: int, height: int):
 
     found = registry().identify(path)
     if found is not None and found.name == "face2d":
-        return found.load(Path(path))
+        return registry().load(path, "face2d")
     return build_face2d(face_with_tables(path), width or DEFAULT_SIZE[0],
                         height or DEFAULT_SIZE[1])
 
