@@ -277,3 +277,16 @@ def test_info_reads_standard_input(demo):
     assert refused.returncode == 2 and refused.stdout == b""
     assert refused.stderr.decode().startswith("facecast: error: standard input is an MPEG-4 "
                                               "FAP bitstream")
+
+
+def test_standard_input_meshes_and_nothing(tmp_path):
+    import trimesh
+
+    box = tmp_path / "box.glb"
+    trimesh.creation.box().export(box)
+    facts = json.loads(_cli("info", "--json", "-", stdin=box.read_bytes()).stdout)
+    assert facts["kind"] == "mesh file (glb)" and facts["file"] == "standard input"
+    assert [(m["vertices"], m["triangles"]) for m in facts["meshes"]] == [(8, 12)]  # a cube
+    empty = _cli("info", "-", stdin=b"")
+    assert empty.returncode == 2
+    assert empty.stderr.decode().startswith("facecast: error: standard input: is empty")

@@ -351,7 +351,7 @@ def load_mesh_source(source: Source) -> list:
             return load_meshes(source.path)
         suffix = _mesh_suffix(source)  # trimesh reads files: a private copy of the bytes
         with tempfile.TemporaryDirectory(prefix="facecast-") as folder:
-            copy = Path(folder) / f"stream{suffix}"
+            copy = Path(folder) / f"{source.name}{suffix}"
             copy.write_bytes(source.data())
             return load_meshes(copy)
     except MeshFileError as exc:

@@ -320,7 +320,8 @@ class FormatRegistry:
         wanted = " or ".join(self._wanted(n) for n in names)
         who = f"{reader} reads {wanted}" if reader else f"expected {wanted}"
         if found is None:
-            raise WrongFormatError(f"{source.name}: not a file facecast knows; {who}")
+            what = "is empty" if not source.head(1) else "not a file facecast knows"
+            raise WrongFormatError(f"{source.name}: {what}; {who}")
         advice = f" (did you mean {hint[found.name]}?)" if hint and found.name in hint else ""
         raise WrongFormatError(f"{source.name} is {article(found.title)}; {who}{advice}")
 
@@ -343,8 +344,8 @@ class FormatRegistry:
         fmt = self.identify(source)
         kinds = ", ".join(f.title for f in self.formats if f.describe is not None)
         if fmt is None:
-            raise WrongFormatError(f"{source.name}: not a file facecast knows ({reader} "
-                                   f"describes {kinds})")
+            what = "is empty" if not source.head(1) else "not a file facecast knows"
+            raise WrongFormatError(f"{source.name}: {what} ({reader} describes {kinds})")
         if fmt.describe is None:
             raise WrongFormatError(f"{source.name} is {article(fmt.title)}, which facecast does "
                                    f"not read ({reader} describes {kinds})")
