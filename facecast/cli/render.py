@@ -8,12 +8,13 @@ import os
 from pathlib import Path
 
 from facecast.cli.common import (
+    add_quiet,
     face_with_tables,
+    output,
     parse_size,
     read_animation,
     registry,
     resampled,
-    say,
 )
 from facecast.errors import FacecastError, OptionError
 from facecast.player.size import DEFAULT_SIZE
@@ -59,7 +60,7 @@ def _face2d(path: str | os.PathLike, width: int, height: int):
 
     found = registry().identify(path)
     if found is not None and found.name == "face2d":
-        return found.load(Path(path))
+        return registry().load(path, "face2d")
     return build_face2d(face_with_tables(path), width or DEFAULT_SIZE[0],
                         height or DEFAULT_SIZE[1])
 
@@ -104,6 +105,7 @@ def _what(settings: VideoSettings | None) -> str:
 
 
 def _run_2d(args: argparse.Namespace) -> int:
+    say = output(args).say  # progress lines: none with --quiet
     from facecast.player.warp2d import render_animation
 
     width, height = parse_size(getattr(args, "size", None) or "640x480")
@@ -123,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
     args: animation, face, output, size ('640x480'), fps (None: the animation's), view, mode,
     codec and crf (None: the container's default codec at its default quality).
     """
+    say = output(args).say  # progress lines: none with --quiet
     if getattr(args, "mode", "3d") == "2d":
         view = getattr(args, "view", None) or "frontal"
         if view != "frontal":  # the portrait is drawn from the front: say so, not ignore it
@@ -175,4 +178,5 @@ def register(sub: argparse._SubParsersAction) -> None:
                    + "; ".join(f"{c.name} {c.crf_range[0]}-{c.crf_range[1]} (default "
                                f"{c.default_crf})" for c in CODECS.values())
                    + " (for mpeg4, its fixed quantiser)")
+    add_quiet(p)
     p.set_defaults(func=run)
