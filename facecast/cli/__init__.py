@@ -3,7 +3,8 @@
 A command module ``facecast.cli.NAME`` offers ``register(subparsers)``, which adds its
 subparser with ``set_defaults(func=run)``, and ``run(args) -> int``, which does the work. A new
 command is a new module named in ``COMMANDS`` (the order is the order of ``facecast --help``).
-Helpers the commands share live once in ``facecast.cli.common``.
+Helpers the commands share live once in ``facecast.cli.common``. While a command runs,
+``facecast.cli.compiling`` says "compiling (first run only)" if numba compiles for over a second.
 """
 
 from __future__ import annotations
@@ -14,8 +15,10 @@ import os
 import sys
 import warnings
 from collections.abc import Sequence
+from contextlib import nullcontext
 
 import facecast
+from facecast.cli.compiling import compile_note
 from facecast.errors import FacecastError, OptionError
 
 __all__ = ["COMMANDS", "build_parser", "main"]
@@ -64,7 +67,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        with warnings.catch_warnings():
+        quiet = getattr(args, "quiet", False)
+        with warnings.catch_warnings(), (nullcontext() if quiet else compile_note()):
             warnings.simplefilter("default")
             warnings.showwarning = _show_warning
             code = int(args.func(args) or 0)

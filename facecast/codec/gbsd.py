@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-
-from lxml import etree
+from typing import TYPE_CHECKING
 
 from facecast.errors import FacecastError
 from facecast.fileio import write_bytes_atomic
-from facecast.xml_safety import load_schema, schema_errors
+
+if TYPE_CHECKING:  # lxml loads on first write: reading a stream's units needs only Unit
+    from lxml import etree
 
 DIA_NS = "urn:mpeg:mpeg21:2003:01-DIA-NS"
 GBSD_NS = "urn:mpeg:mpeg21:2003:01-DIA-gBSD-NS"
@@ -53,6 +54,8 @@ class Unit:
 def gbsd_tree(units: list[Unit], address_unit: str = "byte",
               bitstream_uri: str | None = None) -> etree._Element:
     """The gBSD document (a dia:DIA root) describing a stream by its units."""
+    from lxml import etree
+
     if address_unit not in _BITS:
         raise GbsdError(f"addressUnit must be 'bit' or 'byte', not {address_unit!r}")
     root = etree.Element(f"{{{DIA_NS}}}DIA", nsmap=_NSMAP)
@@ -68,6 +71,8 @@ def gbsd_tree(units: list[Unit], address_unit: str = "byte",
 
 
 def _add_unit(parent: etree._Element, unit: Unit, bits: int) -> None:
+    from lxml import etree
+
     el = etree.SubElement(parent, f"{{{GBSD_NS}}}gBSDUnit")
     el.set("syntacticalLabel", unit.label)
     el.set("start", str(unit.start))
@@ -94,6 +99,10 @@ def _add_unit(parent: etree._Element, unit: Unit, bits: int) -> None:
 def gbsd_bytes(units: list[Unit], address_unit: str = "byte",
                bitstream_uri: str | None = None) -> bytes:
     """The gBSD as UTF-8 XML, checked against facecast/schemas/gbsd.xsd."""
+    from lxml import etree
+
+    from facecast.xml_safety import load_schema, schema_errors
+
     root = gbsd_tree(units, address_unit, bitstream_uri)
     errors = schema_errors(load_schema("facecast.schemas", "gbsd.xsd"), root)
     if errors:

@@ -45,7 +45,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import scipy.fft
 
 from facecast.codec.fba.bits import BitReader, BitWriter
 from facecast.codec.fba.syntax import (
@@ -88,11 +87,15 @@ def steps(fap_quant: int, n: int) -> np.ndarray:
 
 def forward(values: np.ndarray) -> np.ndarray:
     """Orthonormal DCT-II over time (axis 0)."""
+    import scipy.fft  # scipy loads slowly: only DCT streams pay for it
+
     return scipy.fft.dct(np.asarray(values, dtype=np.float64), axis=0, norm="ortho")
 
 
 def inverse(levels: np.ndarray, step: np.ndarray) -> np.ndarray:
     """Rounded inverse DCT of quantised levels (n x m) with their steps."""
+    import scipy.fft
+
     return np.rint(scipy.fft.idct(levels * step, axis=0, norm="ortho"))
 
 
@@ -104,6 +107,8 @@ def error_bound(fap_quant: int, n: int = SEGMENT) -> np.ndarray:
     so |x_t - y_t| <= sum_k step_k/2 |b_k(t)|; rounding y adds at most 1/2, and for integer
     input the error is an integer, hence floor(max_t sum_k step_k/2 |b_k(t)| + 1/2).
     """
+    import scipy.fft
+
     basis = np.abs(scipy.fft.idct(np.eye(n), axis=0, norm="ortho"))  # basis[t, k] = |b_k(t)|
     w = (basis * (WEIGHTS[:n] / 2.0)[None, :]).sum(axis=1).max()
     return np.floor(w * _QP * (fap_quant or 1) + 0.5 + 1e-9)
