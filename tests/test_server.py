@@ -838,3 +838,25 @@ def test_cli_serve_prints_its_url_and_stops_on_ctrl_c(content, tmp_path):
             proc.wait(30)
         log.close()
     assert "Traceback" not in (tmp_path / "serve.log").read_text()
+
+
+# ---------------------------------------------------------------------------- GET /
+def test_the_root_answers_the_interface_the_server_has(srv):
+    reply = get(srv, "/")
+    assert reply.status == 200
+    described = reply.json()
+    listed = {(route["method"], route["path"]) for route in described["routes"]}
+    served = {(route.method, route.resource.canonical) for route in srv.app.router.routes()
+              if route.method != "HEAD"}  # aiohttp answers HEAD wherever GET is served
+    assert listed == served
+    # the query keys it names are the ones the server takes, and the profiles are the shipped
+    refused = assert_error(get(srv, "/items/talk?colour=red"), 400, "unknown query parameter")
+    accepted = set(re.findall(r"[a-z]+", refused.split("use", 1)[1]))
+    assert set(described["query"]) - {"rules"} == accepted
+    assert all(profile in described["query"]["context"] for profile in PROFILES)
+    for route in described["routes"]:
+        assert set(route.get("query", [])) <= accepted
+    # every status the server answers with is explained: 404, 415 and 400 here
+    assert_error(get(srv, "/items/nothing-here?context=pc"), 404)
+    assert_error(post(srv, "/items/talk", b"{}", "application/json"), 415)
+    assert {"200", "400", "404", "413", "415", "503", "500"} <= set(described["status"])

@@ -17,6 +17,8 @@ Content root
     Items are reloaded when a file's (mtime_ns, size) changes.
 
 Endpoints (every error is JSON ``{"error": message}``, never a traceback)
+    ``GET /``                       this interface as JSON (``interface``): routes, query
+                                    parameters, bodies, headers and status codes
     ``GET /health``                 ``{"status": "ok", "items": N}``
     ``GET /items``                  ``[{"name", "bytes", "frames", "fps", "duration"}, ...]``
     ``GET /items/{name}?context=PROFILE[&loa=...][&fps=...]``
@@ -112,8 +114,8 @@ if TYPE_CHECKING:
 # aiohttp and the engine (numpy, scipy, lxml) are imported where they are used, so that
 # importing this module (for the serve command) costs little.
 
-__all__ = ["ENGINE_LOCK", "ITEM_NAME", "ContentRoot", "app_stats", "make_app", "serve",
-           "valid_name"]
+__all__ = ["ENGINE_LOCK", "ITEM_NAME", "ContentRoot", "app_stats", "interface", "make_app",
+           "serve", "valid_name"]
 
 log = logging.getLogger("facecast.server")
 
@@ -592,6 +594,64 @@ async def _items(request: web.Request) -> web.Response:
     return web.json_response(listing)
 
 
+def interface(max_body: int, timeout: float) -> dict:
+    """The server's HTTP interface, as ``GET /`` answers it: routes, query, bodies, statuses."""
+    from facecast.adaptation.context import PROFILES
+    from facecast.mpeg4.loa import ADAPTABLE, LEVELS, REGIONS
+
+    adapted = {"200": "the adapted stream (application/octet-stream) with the headers "
+               "X-Facecast-Decision (compact JSON: level per region and fps) and "
+               "X-Facecast-Cache (hit or miss)"}
+    gbsd = {"200": "the adapted stream's gBSD (application/xml), same headers and decision"}
+    body = (f"a UED document (MPEG-21 DIA usage environment), Content-Type application/xml, "
+            f"at most {max_body} bytes")
+    return {
+        "service": "facecast adaptation server (MPEG-21 DIA)",
+        "routes": [
+            {"method": "GET", "path": "/", "answers": "this description (application/json)"},
+            {"method": "GET", "path": "/health", "answers": '{"status": "ok", "items": N}'},
+            {"method": "GET", "path": "/items",
+             "answers": "[{name, bytes, frames, fps, duration}, ...] (application/json)"},
+            {"method": "GET", "path": "/items/{name}", "query": ["context", "loa", "fps"],
+             "required": ["context"], "answers": adapted},
+            {"method": "POST", "path": "/items/{name}", "query": ["loa", "fps"], "body": body,
+             "answers": adapted},
+            {"method": "GET", "path": "/items/{name}/gbsd", "query": ["context", "loa", "fps"],
+             "required": ["context"], "answers": gbsd},
+            {"method": "POST", "path": "/items/{name}/gbsd", "query": ["loa", "fps"],
+             "body": body, "answers": gbsd},
+        ],
+        "query": {
+            "context": "a shipped device profile: " + ", ".join(PROFILES),
+            "loa": "a level for every region (" + ", ".join(LEVELS) + ") or REGION=LEVEL "
+                   "pairs separated by commas; regions: "
+                   + ", ".join(REGIONS[r] for r in ADAPTABLE),
+            "fps": "a frame rate in frames per second, such as 25 or 12.5",
+            "rules": f"only these keys, each at most once and at most {_MAX_QUERY_VALUE} "
+                     "characters; a POST carries its context in the body, not in context=",
+        },
+        "items": "NAME.fba with NAME.gbsd.xml (and NAME.aqos.xml if shipped) in the root",
+        "errors": 'every error is JSON {"error": message}',
+        "status": {
+            "200": "the answer",
+            "400": "a bad query, context, loa, fps, UED, AQoS or gBSD",
+            "404": "no such item (or a name that cannot be one)",
+            "405": "a method the route does not take (the Allow header lists those it takes)",
+            "413": f"a body over {max_body} bytes",
+            "415": "a POST body that is not XML",
+            "503": f"an answer that took longer than {timeout:g} s, or too many queued",
+            "500": "anything else (logged; a generic message)",
+        },
+    }
+
+
+async def _interface(request: web.Request) -> web.Response:
+    web = require("aiohttp.web")
+
+    state = _state(request)
+    return web.json_response(interface(state.max_body, state.timeout))
+
+
 async def _adaptation_request(request: web.Request) -> _Request:
     state = _state(request)
     query = _query(request)
@@ -696,6 +756,7 @@ def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
 
     app.on_startup.append(start)
     app.on_cleanup.append(stop)
+    app.router.add_get("/", _interface)
     app.router.add_get("/health", _health)
     app.router.add_get("/items", _items)
     app.router.add_get("/items/{name}", _stream)
