@@ -83,7 +83,10 @@ RAW_PRECISION = 2
 TOLERANCE = 0.1
 COLOUR_TOLERANCE = 1.0
 #: Width (pixels) of the stroke in each path's own colour that hides anti-aliasing seams.
-SEAM_STROKE = 0.5
+SEAM_STROKE = 1.5
+#: An edge whose neighbour is hidden in more than this share of the frames that show its
+#: triangle is an outline: its triangle does not stroke it.
+SEAM_OPEN_SHARE = 0.25
 #: Opacity gain of the Gouraud filter's feColorMatrix: the summed layer opacities measure
 #: 253..256 / 255 inside a triangle in Chromium; x 1.05 makes the inside opaque while edges
 #: keep their anti-aliased coverage.
@@ -331,6 +334,80 @@ class SvgResult:
                 f"triangles ever shown; generated in {self.seconds:.2f} s")
 
 
+@dataclass(eq=False)
+class StrokePlan:
+    """Which edges of each triangle its seam stroke covers: the path goes round ``corners``
+    (the triangle's vertices, rotated) and, left open, strokes the first two edges only;
+    ``closed`` paths end with ``z`` and stroke all three; ``bare`` paths have no stroke."""
+
+    corners: np.ndarray  # (m, 3) vertex indices, rotated so the unstroked edge closes the path
+    closed: np.ndarray  # (m,) bool
+    bare: np.ndarray  # (m,) bool
+
+
+def stroke_plan(ext: Extraction) -> StrokePlan:
+    """The seam strokes of an extraction's triangles: every edge shared with a neighbour (in
+    the same mesh) that is shown whenever the triangle is gets a stroke from one side at
+    least; an edge where the neighbour is hidden for more than ``SEAM_OPEN_SHARE`` of the
+    triangle's shown frames (an outline, the lips over the teeth, the lids over the eyes) is
+    left unstroked so that the nearer surface does not grow over the farther one."""
+    faces = ext.faces
+    m = len(faces)
+    corners = faces.copy()
+    closed = np.zeros(m, bool)
+    bare = np.zeros(m, bool)
+    if not m:
+        return StrokePlan(corners, closed, bare)
+    # edge j of a triangle runs from its vertex j to vertex j + 1
+    a = faces
+    b = np.roll(faces, -1, axis=1)
+    key = np.stack([np.minimum(a, b), np.maximum(a, b),
+                    np.repeat(ext.mesh_of[:, None], 3, axis=1)], axis=-1).reshape(-1, 3)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    slots = np.argsort(inverse, kind="stable")  # the (one or two) uses of each edge, in turn
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    pair = counts[inverse] == 2
+    other = np.full(3 * m, -1, np.int64)  # the use of the same edge by the neighbour
+    start = first[inverse]
+    lo, hi = slots[start], slots[np.minimum(start + 1, 3 * m - 1)]
+    me = np.arange(3 * m)
+    other[pair] = np.where(lo[pair] == me[pair], hi[pair], lo[pair])
+    shown = ext.shown
+    own = np.repeat(np.arange(m), 3)
+    harm = np.ones(3 * m)
+    has = other >= 0
+    t_shown = shown[:, own[has]]
+    n_shown = np.maximum(t_shown.sum(axis=0), 1)
+    harm[has] = (t_shown & ~shown[:, other[has] // 3]).sum(axis=0) / n_shown
+    open_edge = (harm > SEAM_OPEN_SHARE).reshape(m, 3)
+    n_open = open_edge.sum(axis=1)
+    unstroked = np.full(m, -1, np.int64)  # the edge (0..2) each triangle leaves unstroked
+    one = n_open == 1
+    unstroked[one] = np.argmax(open_edge[one], axis=1)
+    bare[n_open >= 2] = True
+    # the others leave unstroked an edge their neighbour strokes
+    must = np.zeros(3 * m, bool)  # this use of an edge must stroke it
+    for t in np.flatnonzero(n_open == 0).tolist():
+        for j in range(3):
+            u = int(other[3 * t + j])
+            if must[3 * t + j] or u < 0:
+                continue
+            nt = u // 3
+            if bare[nt] or unstroked[nt] == u % 3:
+                continue
+            unstroked[t] = j
+            must[u] = True
+            break
+        else:
+            closed[t] = True
+    rotate = ~closed & ~bare
+    r = (unstroked[rotate] + 1) % 3  # start after the unstroked edge: it closes the path
+    rows = np.flatnonzero(rotate)
+    corners[rows] = faces[rows[:, None], (r[:, None] + np.arange(3)) % 3]
+    return StrokePlan(corners, closed, bare)
+
+
 def _svg_open(w: int, h: int, title: str, background: str | None, xlink: bool = False) -> list:
     ns = f' xmlns:xlink="{XLINK_NS}"' if xlink else ""
     out = [f'<svg xmlns="{SVG_NS}"{ns} width="{w}" height="{h}" viewBox="0 0 {w} {h}">',
@@ -344,8 +421,16 @@ def _paint_group(seams: bool) -> tuple[str, str]:
     """The group holding the paths and the attribute their colour animates."""
     if seams:
         return (f'<g fill="currentColor" stroke="currentColor" stroke-width="{SEAM_STROKE:g}" '
-                f'stroke-linejoin="round">', "color")
+                f'stroke-linejoin="round" stroke-linecap="round">', "color")
     return "<g>", "fill"
+
+
+def _plan(ext: Extraction, seams: bool) -> StrokePlan:
+    """The stroke plan of the seams, or (no seams) every path closed, as drawn."""
+    if seams:
+        return stroke_plan(ext)
+    m = len(ext.faces)
+    return StrokePlan(ext.faces, np.zeros(m, bool), np.zeros(m, bool))
 
 
 def _timing(ext: Extraction, loop: bool) -> str:
@@ -372,18 +457,21 @@ def raw_svg(ext: Extraction, *, name: str = "face", background="renderer",
     group, paint = _paint_group(seams)
     out.append(group)
     neutral = ext.neutral
+    plan = _plan(ext, seams)
     chosen = ext.shown_layers() if shown_only else np.arange(len(ext.layers))
     for layer in chosen.tolist():
         t = int(ext.layers[layer])
-        pts = q[:, ext.faces[t]].reshape(n, 6)
+        pts = q[:, plan.corners[t]].reshape(n, 6)
         strs = fmt(pts.ravel().tolist())
+        end = " Z" if plan.closed[t] else ""
         ds = [f"M{strs[i]},{strs[i + 1]} L{strs[i + 2]},{strs[i + 3]} "
-              f"L{strs[i + 4]},{strs[i + 5]} Z" for i in range(0, 6 * n, 6)]
+              f"L{strs[i + 4]},{strs[i + 5]}{end}" for i in range(0, 6 * n, 6)]
         ds.append(ds[-1])
         fills = [_hex6(c) for c in colours[:, t]]
         fills.append(fills[-1])
         vis = ["visible" if s else "hidden" for s in ext.layer_shown[:, layer].tolist()]
-        out.append(f'<path d="{ds[neutral]}" {paint}="{fills[neutral]}" '
+        bare = ' stroke="none"' if plan.bare[t] else ""
+        out.append(f'<path d="{ds[neutral]}" {paint}="{fills[neutral]}"{bare} '
                    f'visibility="{vis[neutral]}">')
         out.append(f'<animate attributeName="d" {timing} values="{";".join(ds)}"/>')
         out.append(f'<animate attributeName="{paint}" {timing} values="{";".join(fills)}"/>')
@@ -419,7 +507,8 @@ def optimised_svg(ext: Extraction, *, name: str = "face", background="renderer",
     group, paint = _paint_group(seams)
     # relative coordinates: vertex 1 from vertex 0, vertex 2 from vertex 1 (exact on the
     # rounded grid)
-    absolute = q[:, ext.faces[paths]].reshape(n + 1, len(paths), 6)
+    plan = _plan(ext, seams)
+    absolute = q[:, plan.corners[paths]].reshape(n + 1, len(paths), 6)
     rel = absolute.copy()
     rel[:, :, 2:] -= absolute[:, :, :4]
     fmt = _Numbers(rel, precision)
@@ -432,10 +521,13 @@ def optimised_svg(ext: Extraction, *, name: str = "face", background="renderer",
         keys = _hold_ends(linear_keys(absolute[:, col], c_care, tol_d), n)
         vals = track[keys]
         ds = []
+        end = "z" if plan.closed[t] else ""
         for row in vals.tolist():
             s = fmt(row)
-            ds.append(f"M{_cjoin(s[:2])}l{_cjoin(s[2:])}")
+            ds.append(f"M{_cjoin(s[:2])}l{_cjoin(s[2:])}{end}")
         attrs, anims = [], []
+        if plan.bare[t]:
+            attrs.append('stroke="none"')
         if all(d == ds[0] for d in ds):
             attrs.append(f'd="{ds[0]}"')
         else:
@@ -581,8 +673,11 @@ def _expanded(p: np.ndarray, delta: float) -> np.ndarray:
 
 
 def gouraud_from_extraction(ext: Extraction, frame: int = 0, *, name: str = "face",
-                            background="renderer", precision: int = PRECISION) -> str:
-    """The Gouraud-shaded SVG of one frame of an extraction (three-gradient method)."""
+                            background="renderer", precision: int = PRECISION,
+                            label: int | None = None) -> str:
+    """The Gouraud-shaded SVG of one frame of an extraction (three-gradient method); its title
+    names the frame ``label`` (by default ``frame``: an extraction of one frame taken from a
+    longer animation is labelled with that frame's number)."""
     _check_options(precision, 0.0, 0.0)
     if isinstance(frame, bool) or not isinstance(frame, int | np.integer) or not (
             -ext.n_frames <= frame < ext.n_frames):
@@ -640,7 +735,8 @@ def gouraud_from_extraction(ext: Extraction, frame: int = 0, *, name: str = "fac
             f'<feColorMatrix type="matrix" values="1 0 0 0 0 0 1 0 0 0 0 0 1 0 0 0 0 0 '
             f'{GOURAUD_ALPHA_GAIN:g} 0"/></filter>')
         top.append(f'<path d="{de}" fill="url(#g{t}_0)" filter="url(#f{t})"/>')
-    out = _svg_open(w, h, f"facecast: {name}, frame {k} (Gouraud)", bg, xlink=True)
+    shown = k if label is None else int(label)
+    out = _svg_open(w, h, f"facecast: {name}, frame {shown} (Gouraud)", bg, xlink=True)
     out.append("<defs>")
     out.extend(defs)
     out.append("</defs>")
@@ -664,7 +760,7 @@ def gouraud_svg(face: FaceModel, seq_or_values, frame: int = 0, size=DEFAULT_SIZ
     if isinstance(frame, bool) or not isinstance(frame, int | np.integer) or not (
             -n <= frame < n):
         raise FacecastError(f"frame {frame!r}: the animation has frames 0..{n - 1}")
-    one = seq[int(frame)]
-    ext = extract(face, one, size, view=view, occlusion=occlusion, **lighting)
+    k = int(frame) % n
+    ext = extract(face, seq[k], size, view=view, occlusion=occlusion, **lighting)
     return gouraud_from_extraction(ext, 0, name=face.name, background=background,
-                                   precision=precision)
+                                   precision=precision, label=k)
