@@ -111,7 +111,8 @@ def _demo_players(out: Path, face, anim) -> None:
     write_text_atomic(out / "demo-gouraud.svg", still)
     say(f"wrote {out / 'demo-gouraud.svg'}  (Gouraud-shaded still of frame "
         f"{anim.n_frames // 2}, {len(still.encode()) / 1000:,.1f} KB)")
-    write_text_atomic(out / "index.html", _DEMO_PAGE)
+    write_text_atomic(out / "index.html",
+                      _DEMO_PAGE.replace("{svg_triangles}", str(svg.n_triangles)))
     say(f"wrote {out / 'index.html'}  (the four side by side: open it in a browser)")
 
 
@@ -133,7 +134,7 @@ a { color: #9cf; }
 <figcaption>Warped 2D portrait for weak devices (<a href="demo-2d.mp4">MP4</a>,
 <a href="face-2d.xml">2D face</a>)</figcaption></figure>
 <figure><object data="demo.svg" type="image/svg+xml"></object>
-<figcaption>Animated SVG, about 500 triangles, flat-shaded per frame
+<figcaption>Animated SVG, {svg_triangles} triangles, flat-shaded per frame
 (<a href="demo.svg">SVG</a>)</figcaption></figure>
 <figure><object data="demo-gouraud.svg" type="image/svg+xml"></object>
 <figcaption>Gouraud-shaded SVG still (<a href="demo-gouraud.svg">SVG</a>)</figcaption>

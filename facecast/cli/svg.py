@@ -27,7 +27,15 @@ def run(args: argparse.Namespace) -> int:
     if frame is not None and not -seq.n_frames <= frame < seq.n_frames:
         raise FacecastError(f"--gouraud-frame {frame}: {args.animation} has frames "
                             f"0..{seq.n_frames - 1}")
+    if args.triangles is not None and args.triangles < 1:
+        raise FacecastError(f"--triangles {args.triangles}: must be at least 1")
     face = face_with_tables(args.face)
+    if args.triangles is not None and args.triangles < face.n_faces:
+        from facecast.geometry.simplify import simplify_face
+
+        before = face.n_faces
+        face = simplify_face(face, args.triangles)
+        say(f"simplified {args.face} from {before} to {face.n_faces} triangles")
     if frame is not None:
         text = gouraud_svg(face, seq, frame, size, view=args.view)
         write_text_atomic(args.output, text)
@@ -60,4 +68,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gouraud-frame", type=int, metavar="N",
                    help="write a Gouraud-shaded still of frame N instead of the animation")
     p.add_argument("--raw", metavar="RAW.svg", help="also write the unoptimised SVG")
+    p.add_argument("--triangles", type=int, metavar="N",
+                   help="simplify the face to about N triangles first (feature points stay "
+                   "on vertices, the animation tables are carried over); the size of the SVG "
+                   "grows with the triangles shown")
     p.set_defaults(func=run)

@@ -1,0 +1,1 @@
+"""Geometry above the animation engine: meshes at other resolutions (simplify)."""
