@@ -238,6 +238,43 @@ def test_optimised_svg_matches_the_3d_renderer_at_each_time(face, result, refere
         assert (svg_face & ~outer).mean() < 0.002, k
 
 
+@needs_chromium
+def test_no_seams_on_the_full_resolution_face(tmp_path):
+    """The 10k-triangle demo face (triangles of 2-3 pixels at 480x360) drawn in Chromium over
+    two backgrounds, magenta and green, at three times: inside the face's silhouette (the
+    z-buffer's mask, eroded by a pixel) the two pictures differ only where the background
+    shows through, by that share of the background's contrast. With the seam strokes:
+    measured 0.13 % of the background on average, 30-50 pixels above 2 % (0.1-0.15 % of the
+    face: where the closed lips meet and at the eyes' corners, edges left unstroked so that
+    the lips do not grow over the teeth), none above 26 %; thresholds 0.5 %, 0.25 % of the
+    face and 50 %. Without
+    them (seams=False, the test can fail) 12.5 % on average and up to 75 %: the grid."""
+    face = build_fat(default_face(10_000))[0]
+    seq = demo_animation(5.0, 4.0)
+    size = (480, 360)
+    ext = extract(face, seq, size)
+    frames = (0, 10, 15)
+    times = [(k + 0.02) / 4.0 for k in frames]
+    inner = {}
+    for k in frames:
+        _, mask = zbuffer_picture(ext, k)
+        inner[k] = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+
+    def leaks(seams: bool) -> list[np.ndarray]:
+        pics = [screenshots(optimised_svg(ext, background=bg, seams=seams), times, size,
+                            tmp_path, f"seams-{seams}-{i}")
+                for i, bg in enumerate([MAGENTA, (0, 255, 0)])]
+        return [np.abs(a[..., 1] - b[..., 1])[inner[k]] / 255.0
+                for a, b, k in zip(*pics, frames, strict=True)]
+
+    for k, leak in zip(frames, leaks(True), strict=True):
+        assert leak.mean() < 0.005, (k, leak.mean())
+        assert (leak > 0.02).mean() < 0.0025, (k, (leak > 0.02).sum())
+        assert leak.max() < 0.5, (k, leak.max())
+    for leak in leaks(False):
+        assert leak.mean() > 0.05
+
+
 def _closeup(face, centre, width: float) -> Camera:
     """A camera 0.4 m in front of a point, seeing about ``width`` metres across."""
     fov = float(np.degrees(2 * np.arctan(0.5 * width * 240 / 320 / 0.4)))
@@ -520,7 +557,8 @@ def test_gouraud_svg_takes_a_sequence_or_values(face, seq):
     one = gouraud_svg(face, seq, 25, SIZE)
     values = np.where(seq.mask, seq.values, 0.0)
     assert gouraud_svg(face, values, 25, SIZE) == one
-    assert gouraud_svg(face, values[25], 0, SIZE) == one
+    assert gouraud_svg(face, values[25], 0, SIZE) == one.replace("frame 25", "frame 0")
+    assert ", frame 25 (Gouraud)</title>" in one  # the animation's frame, not 0
     assert gouraud_svg(face, seq, -25, SIZE) == gouraud_svg(face, seq, 25, SIZE)
 
 
@@ -609,6 +647,9 @@ def test_svg_command_writes_both_kinds(cli_files, capsys):
                    "--gouraud-frame", "3"])
     assert cmd_svg(args) == 0
     assert b"feComposite" in still.read_bytes()
+    # the title names the frame asked for (it said frame 0 for any frame)
+    assert etree.fromstring(still.read_bytes()).findtext(f"{SVG}title").endswith(
+        "frame 3 (Gouraud)")
     assert not list(tmp.glob(".*.tmp"))  # atomic writes leave no temporary file
 
 
