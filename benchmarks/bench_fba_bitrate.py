@@ -16,9 +16,7 @@ import numpy as np
 from timing import best_of
 
 from facecast.codec.fap_text import read_fap
-from facecast.codec.fba import ranges
-from facecast.codec.fba.decoder import decode_fba
-from facecast.codec.fba.encoder import EncodeOptions, encode_fba
+from facecast.codec.fba import EncodeOptions, decode_fba, encode_fba, ranges
 from facecast.codec.fba.predictive import PredictiveEncoder
 from facecast.codec.fba.scalable import encode_scalable
 from facecast.codec.gbsd import gbsd_bytes

@@ -15,16 +15,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from facecast.codec.fap_text import read_fap
-from facecast.codec.fba import BitstreamError, dct, decode_fba
-from facecast.codec.fba.bits import BitReader, BitWriter
-from facecast.codec.fba.encoder import (
+from facecast.codec.fba import (
+    BitstreamError,
     EncoderError,
     EncoderWarning,
+    dct,
+    decode_fba,
     encode_fba,
-    frame_rate_fields,
-    write_intra_fields,
 )
-from facecast.codec.fba.syntax import assemble
+from facecast.codec.fba.bits import BitReader, BitWriter
+from facecast.codec.fba.syntax import assemble, frame_rate_fields, write_intra_fields
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import QUANT_STEPS
 

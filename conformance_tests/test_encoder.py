@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 
 from conformance_tests.conftest import FBA_DIR, require_vectors
 from facecast.codec.fap_text import read_fap
-from facecast.codec.fba import decode_fba, read_fba
-from facecast.codec.fba.encoder import EncoderError, encode_fba, frame_rate_fields, write_fba
+from facecast.codec.fba import EncoderError, decode_fba, encode_fba, read_fba, write_fba
+from facecast.codec.fba.syntax import frame_rate_fields
 from facecast.errors import FacecastError
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import NUM_FAPS, QUANT_STEPS

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from facecast.codec.fap_text import read_fap
-from facecast.codec.fba.decoder import read_fba
+from facecast.codec.fba import read_fba
 
 VECTORS = Path(__file__).resolve().parent / "vectors"
 STREAMS = sorted(VECTORS.glob("*.fba"))

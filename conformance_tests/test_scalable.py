@@ -12,8 +12,7 @@ import pytest
 from lxml import etree
 
 from facecast.codec.fap_text import read_fap
-from facecast.codec.fba.decoder import decode_fba
-from facecast.codec.fba.encoder import encode_fba
+from facecast.codec.fba import decode_fba, encode_fba
 from facecast.codec.fba.scalable import MAGIC, decode_scalable, encode_scalable
 from facecast.codec.gbsd import GBSD_NS, Parameter, Unit, gbsd_bytes
 from facecast.model.fap_sequence import FapSequence

@@ -16,8 +16,7 @@ from facecast.adaptation.decision import aqos_from_xml, aqos_to_xml, decide
 from facecast.adaptation.engine import AdaptationError, adapt, default_ucd, parse_loa
 from facecast.adaptation.loa import reduce_to_loa
 from facecast.adaptation.transform import StylesheetError, user_stylesheet
-from facecast.codec.fba.decoder import decode_fba
-from facecast.codec.fba.encoder import encode_fba
+from facecast.codec.fba import decode_fba, encode_fba
 from facecast.codec.fba.scalable import decode_scalable, encode_scalable
 from facecast.codec.gbsd import GBSD_NS, gbsd_bytes
 from facecast.errors import FacecastError

@@ -16,8 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from facecast.codec.fap_text import read_fap, write_fap
-from facecast.codec.fba.decoder import decode_fba
-from facecast.codec.fba.encoder import encode_fba
+from facecast.codec.fba import decode_fba, encode_fba
 from facecast.codec.fba.scalable import encode_scalable
 from facecast.fileio import write_bytes_atomic
 from facecast.model.fap_sequence import FapSequence

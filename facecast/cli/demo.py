@@ -19,7 +19,7 @@ def run(args: argparse.Namespace) -> int:
     from facecast.animation.fat import build_fat
     from facecast.codec.face_xml import face_to_xml
     from facecast.codec.fap_text import format_fap
-    from facecast.codec.fba.encoder import encode_fba
+    from facecast.codec.fba import encode_fba
     from facecast.codec.fba.plain import plain_units
     from facecast.codec.fba.scalable import encode_scalable
     from facecast.codec.gbsd import gbsd_bytes
