@@ -812,11 +812,16 @@ def test_cli_fetch_writes_the_bytes_and_nothing_on_error(srv, items, tmp_path):
     assert not bad.exists()
 
 
-def test_cli_serve_prints_its_url_and_stops_on_ctrl_c(content, tmp_path):
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_cli_serve_prints_its_url_and_stops_on_ctrl_c(content, tmp_path, inherited):
+    # "ignored": started as a shell's background job is, with SIGINT ignored (Python then
+    # raises no KeyboardInterrupt); Ctrl-C must still stop it
     log = (tmp_path / "serve.log").open("w")
+    ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if inherited == "ignored" \
+        else None
     proc = subprocess.Popen(_facecast("serve") + ["--root", str(content), "--port", "0"],
                             stdout=subprocess.PIPE, stderr=log, text=True, env=_env(),
-                            cwd=tmp_path)
+                            cwd=tmp_path, preexec_fn=ignore)
     try:
         sel = selectors.DefaultSelector()
         sel.register(proc.stdout, selectors.EVENT_READ)

@@ -805,7 +805,12 @@ async def _serve(app: web.Application, host: str, port: int,
             on_ready(_url(host, bound))
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
-        for signum in (signal.SIGTERM,):
+        # Ctrl-C and SIGTERM stop the server through the loop, whatever SIGINT's disposition
+        # the process inherited (a job started in the background of a shell ignores SIGINT,
+        # and Python then raises no KeyboardInterrupt). Where the loop cannot install
+        # handlers (Windows, a loop outside the main thread), Ctrl-C still raises
+        # KeyboardInterrupt, which serve() takes as the stop.
+        for signum in (signal.SIGINT, signal.SIGTERM):
             with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
                 loop.add_signal_handler(signum, stop.set)
         await stop.wait()
