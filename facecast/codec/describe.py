@@ -259,9 +259,11 @@ def gbsd_text(facts: Facts) -> list[str]:
         f"{facts['address_unit'] or 'byte'}s described)",
     ]
     out += [f"  {row['units']:5d}  {row['label']}" for row in facts["labels"]]
-    out.append("parameters: " + ", ".join(f"{k}={v}" for k, v in facts["parameters"].items()))
+    out.append("parameters: " + (", ".join(f"{k}={v}" for k, v in facts["parameters"].items())
+                                 or "none"))
     layers = facts["layers"]
-    out.append(f"layers:    {len(layers)}" + (f" ({', '.join(layers)})" if layers else ""))
+    out.append(f"layers:    {len(layers)}" + (f" ({', '.join(layers)})" if layers
+                                                else " (units of frames, no scalable layers)"))
     return out
 
 
