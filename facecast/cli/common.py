@@ -15,12 +15,17 @@ from facecast.codec.formats import CODEC_FORMATS, STREAM_NAME, FormatRegistry, S
 from facecast.errors import FacecastError, OptionError
 from facecast.player.formats import PLAYER_FORMATS
 
-__all__ = ["STDIO", "Output", "add_quiet", "aqos_path_for", "check_outputs", "error_text",
+__all__ = ["STDIO", "shown", "Output", "add_quiet", "aqos_path_for", "check_outputs", "error_text",
            "face_with_tables", "input_source", "note", "output", "parse_size", "print_json",
            "read_animation", "registry", "resampled", "say", "write_output"]
 
 #: The file name that means standard input (as an input) or standard output (as an output).
 STDIO = "-"
+
+
+def shown(name: str | os.PathLike) -> str:
+    """An output's name in a progress line ("standard output" for -)."""
+    return "standard output" if os.fspath(name) == STDIO else os.fspath(name)
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ from facecast.cli.common import (
     input_source,
     output,
     registry,
+    shown,
     write_output,
 )
 
@@ -24,8 +25,7 @@ def run(args: argparse.Namespace) -> int:
     seq = registry().load(input_source(args.input), "fba", reader="decode",
                           hint={"fap": "encode"})
     write_output(args.output, format_fap(seq).encode("utf-8"))
-    shown = "standard output" if args.output == STDIO else args.output
-    out.say(f"wrote {shown}  ({seq.n_frames} frames at {seq.fps:g} fps, "
+    out.say(f"wrote {shown(args.output)}  ({seq.n_frames} frames at {seq.fps:g} fps, "
             f"{len(seq.active_faps())} FAPs)")
     return 0
 

@@ -13,6 +13,7 @@ from facecast.cli.common import (
     input_source,
     output,
     registry,
+    shown,
     write_output,
 )
 from facecast.errors import FacecastError
@@ -71,11 +72,6 @@ def run(args: argparse.Namespace) -> int:
         write_output(aqos_path, aqos)
         out.say(f"wrote {aqos_path}  (AQoS: bitrate, cost and quality per LoA and frame rate)")
     return 0
-
-
-def shown(name: str) -> str:
-    """An output's name in a progress line."""
-    return "standard output" if name == STDIO else name
 
 
 def register(sub: argparse._SubParsersAction) -> None:
