@@ -50,7 +50,7 @@ class FileLocatedError(FacecastError):
 
     def where(self) -> str:
         """The location as text: ``PATH:LINE: byte N``, ``line N`` or ``byte N`` without a
-        path, or "" when nothing locates the error (never a placeholder for a missing path)."""
+        path, or "" when nothing locates the error (no stand-in for a missing path)."""
         parts = []
         if self.path:
             parts.append(self.path + (f":{self.line}" if self.line is not None else ""))
