@@ -186,10 +186,10 @@ def test_a_reader_that_stops_reading_ends_the_command_quietly(tmp_path):
         proc.stdout.close()  # the reader of a real pipe stops before the first line
         err = proc.stderr.read().decode()
         code = proc.wait(timeout=300)
-    assert code == 141 and err == "", err
+    assert code == 141 and without_compile_note(err) == "", err
     shell = subprocess.run(f"{sys.executable} -m facecast info {path} | head -n 2",
                            shell=True, capture_output=True, text=True, timeout=300)
-    assert shell.returncode == 0 and shell.stderr == "", shell.stderr
+    assert shell.returncode == 0 and without_compile_note(shell.stderr) == "", shell.stderr
     assert shell.stdout.splitlines() == [f"file:      {path}", "kind:      ASCII FAP file"]
 
 
@@ -418,6 +418,14 @@ def test_render_2d_refuses_a_view_it_cannot_show(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------ issue 11: output for scripts
+def without_compile_note(text: str) -> str:
+    """Standard error less the note a first run on a cold numba cache adds."""
+    from facecast.cli.compiling import NOTE
+
+    return "".join(line for line in text.splitlines(keepends=True)
+                   if line.strip() != f"note: {NOTE}")
+
+
 def test_dash_is_standard_input_and_output_through_real_pipes(tmp_path, xface_files):
     """`cat x.fap | encode - -o - | decode - -o - | info -`: real pipes; the bytes on each
     pipe are those the command writes to a file, the progress lines go to standard error."""
@@ -441,8 +449,10 @@ def test_dash_is_standard_input_and_output_through_real_pipes(tmp_path, xface_fi
     head, body = decoded.split(b"\n", 1)
     assert body == back.read_bytes().split(b"\n", 1)[1]
     assert head.split()[-2:] == back.read_bytes().split(b"\n", 1)[0].split()[-2:]
+    # (a first run on a cold numba cache also says "note: compiling (first run only)")
+    enc_err, dec_err = (without_compile_note(e) for e in (enc_err, dec_err.decode()))
     assert enc_err.startswith("wrote standard output  (") and "kbit/s" in enc_err
-    assert dec_err.decode().startswith("wrote standard output  (")
+    assert dec_err.startswith("wrote standard output  (")
     assert not (tmp_path / "-").exists(), "no file named -"
     # decode x.fba -o -, and encode - -o - alone: the same bytes as the files
     result = subprocess.run(cmd + ["decode", str(stream), "-o", "-"], capture_output=True,
