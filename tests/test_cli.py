@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -543,3 +544,41 @@ def test_adapt_explain_json_is_the_decision(tmp_path):
     text = run("adapt", str(stream), "--gbsd", str(gbsd), "--context", "pda", "-o", str(out),
                "--explain")
     assert text.stdout.splitlines()[:len(facts["explanation"])] == facts["explanation"]
+
+
+def test_options_a_review_found_unchecked_are_one_line_errors(tmp_path):
+    """--segment-frames below 1 for a plain gBSD, --intra with --scalable, an animation with
+    no frame, '-' for outputs only files can take, the demo's --triangles: one line, exit 2,
+    nothing written; a frame rate the plain layout cannot hold is a warning."""
+    from facecast.codec.fap_text import write_fap
+    from facecast.model.fap_sequence import FapSequence
+
+    anim = tmp_path / "a.fap"
+    write_fap(FapSequence.zeros(30, fps=25, active=(3,)), anim)
+    empty = tmp_path / "empty.fap"
+    empty.write_text("2.1 empty 25 0\n")
+    out = tmp_path / "never.fba"
+    for args, words in (
+            (["encode", str(anim), "-o", str(out), "--gbsd", str(tmp_path / "g.gbsd.xml"),
+              "--segment-frames", "0"], "--segment-frames 0: a gBSD unit holds at least 1"),
+            (["encode", str(anim), "-o", str(out), "--scalable", "--intra", "5"],
+             "--intra 5: the scalable layout"),
+            (["encode", str(empty), "-o", str(out)], "the animation has no frame to encode"),
+            (["demo", "--out", str(tmp_path / "d"), "--triangles", "1"],
+             "--triangles 1: the default face is made with 500 to"),
+    ):
+        result = run(*args)
+        assert result.returncode == 2, (args, result.stderr)
+        lines = [x for x in result.stderr.splitlines() if not x.startswith("facecast: warning")]
+        assert len(lines) == 1 and words in lines[0], (args, result.stderr)
+        assert not out.exists() and not (tmp_path / "d").exists()
+    stream, gbsd = tmp_path / "s.fba", tmp_path / "s.gbsd.xml"
+    assert run("encode", str(anim), "-o", str(stream), "--scalable", "--gbsd",
+               str(gbsd)).returncode == 0
+    result = run("adapt", str(stream), "--gbsd", str(gbsd), "--loa", "low", "-o", "-")
+    assert result.returncode == 2 and "-o -: this command writes files only" in result.stderr
+    assert not (Path.cwd() / "-").exists()
+    fast = tmp_path / "fast.fap"
+    write_fap(FapSequence.zeros(3, fps=300, active=(3,)), fast)
+    result = run("encode", str(fast), "-o", str(tmp_path / "fast.fba"))
+    assert result.returncode == 0 and "300 is written as 255.938" in result.stderr

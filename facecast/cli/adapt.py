@@ -5,12 +5,21 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from facecast.cli.common import add_quiet, aqos_path_for, check_outputs, output, print_json
+from facecast.cli.common import (
+    add_quiet,
+    aqos_path_for,
+    check_outputs,
+    no_stdio,
+    output,
+    print_json,
+)
 from facecast.errors import FacecastError
 
 
 def run(args: argparse.Namespace) -> int:
     """Adapt a scalable FAP stream to a device's context (MPEG-21 DIA)."""
+    no_stdio(args.output)
+    no_stdio(args.gbsd_out, option="--gbsd-out")
     from facecast.adaptation.engine import PlainStreamError
 
     try:

@@ -15,9 +15,10 @@ from facecast.codec.formats import CODEC_FORMATS, STREAM_NAME, FormatRegistry, S
 from facecast.errors import FacecastError, OptionError
 from facecast.player.formats import PLAYER_FORMATS
 
-__all__ = ["STDIO", "shown", "Output", "add_quiet", "aqos_path_for", "check_outputs", "error_text",
-           "face_with_tables", "input_source", "note", "output", "parse_size", "print_json",
-           "read_animation", "registry", "resampled", "say", "write_output"]
+__all__ = ["STDIO", "Output", "add_quiet", "aqos_path_for", "check_outputs", "error_text",
+           "face_with_tables", "input_source", "no_stdio", "note", "output", "parse_size",
+           "print_json", "read_animation", "registry", "resampled", "say", "shown",
+           "write_output"]
 
 #: The file name that means standard input (as an input) or standard output (as an output).
 STDIO = "-"
@@ -97,11 +98,20 @@ def write_output(name: str | os.PathLike, data: bytes) -> None:
     from facecast.fileio import write_bytes_atomic
 
     if os.fspath(name) == STDIO:
+        if sys.stdout.isatty():
+            raise FacecastError("-o -: standard output is a terminal; redirect it to a file or "
+                                "a pipe, or give -o a file name")
         sys.stdout.flush()  # any text before the bytes stays before them
         sys.stdout.buffer.write(data)
         sys.stdout.buffer.flush()
     else:
         write_bytes_atomic(name, data)
+
+
+def no_stdio(*names: str | os.PathLike | None, option: str = "-o") -> None:
+    """Refuse ``-`` for outputs a command writes only to files."""
+    if any(name is not None and os.fspath(name) == STDIO for name in names):
+        raise FacecastError(f"{option} -: this command writes files only; give a file name")
 
 
 def note(text: str) -> None:

@@ -32,6 +32,9 @@ def run(args: argparse.Namespace) -> int:
     from facecast.codec.gbsd import gbsd_bytes
 
     out = output(args, data_on_stdout=STDIO in (args.output, args.gbsd))
+    if args.scalable and args.intra:
+        raise FacecastError(f"--intra {args.intra}: the scalable layout codes every segment "
+                            "on its own (--segment-frames); --intra applies to the plain layout")
     try:  # the codec checks its options once; its names are this command's flags
         options = EncodeOptions(fap_quant=args.quant, intra_period=args.intra,
                                 plane_start_codes=bool(args.gbsd), coding=args.coding,
@@ -47,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(outputs, [args.input])
     seq = registry().load(input_source(args.input), "fap", reader="encode",
                           hint={"fba": "decode"})
+    if seq.n_frames == 0:
+        raise FacecastError(f"{shown_input(args.input)}: the animation has no frame to encode")
     if args.scalable:
         data, units = write_scalable(seq, options)
     else:
@@ -72,6 +77,11 @@ def run(args: argparse.Namespace) -> int:
         write_output(aqos_path, aqos)
         out.say(f"wrote {aqos_path}  (AQoS: bitrate, cost and quality per LoA and frame rate)")
     return 0
+
+
+def shown_input(name: str) -> str:
+    """An input's name in a message ("standard input" for -)."""
+    return "standard input" if name == STDIO else name
 
 
 def register(sub: argparse._SubParsersAction) -> None:

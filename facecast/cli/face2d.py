@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from facecast.cli.common import add_quiet, face_with_tables, note, output, parse_size
+from facecast.cli.common import add_quiet, face_with_tables, no_stdio, note, output, parse_size
 from facecast.player.size import DEFAULT_SIZE
 
 __all__ = ["register", "run"]
@@ -15,6 +15,7 @@ __all__ = ["register", "run"]
 def run(args: argparse.Namespace) -> int:
     """Build the 2D face of a face definition and write it with its layer images."""
     say = output(args).say  # progress lines: none with --quiet
+    no_stdio(args.output)
     from facecast.player.face2d_build import build_face2d
     from facecast.player.face2d_io import write_face2d
 

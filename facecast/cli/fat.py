@@ -6,13 +6,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from facecast.cli.common import add_quiet, note, output
+from facecast.cli.common import add_quiet, no_stdio, note, output
 from facecast.errors import FacecastError, FaceDefinitionError
 
 
 def run(args: argparse.Namespace) -> int:
     """Build a face definition with automatic animation tables from meshes and feature points."""
     say = output(args).say  # progress lines: none with --quiet
+    no_stdio(args.output)
     from facecast.animation.fat import build_fat
     from facecast.codec.face_xml import write_face
     from facecast.codec.feature_point_file import read_feature_points

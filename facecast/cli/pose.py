@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from facecast.cli.common import add_quiet, face_with_tables, output, read_animation
+from facecast.cli.common import add_quiet, face_with_tables, no_stdio, output, read_animation
 from facecast.errors import FacecastError
 from facecast.mpeg4.visemes import EXPRESSION_FIELD_MAX, VISEME_FIELD_MAX
 
@@ -53,6 +53,7 @@ def _int_fields(text: str, option: str, maxima: tuple[int, ...]) -> list[int]:
 def run(args: argparse.Namespace) -> int:
     """Write the face deformed by FAP values or by one frame of an animation."""
     say = output(args).say  # progress lines: none with --quiet
+    no_stdio(args.output)
     from facecast.animation.engine import Deformer
     from facecast.codec.mesh_files import save_meshes
     from facecast.model.face_model import Mesh

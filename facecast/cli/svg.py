@@ -5,7 +5,15 @@ from __future__ import annotations
 
 import argparse
 
-from facecast.cli.common import add_quiet, face_with_tables, output, parse_size, read_animation
+from facecast.cli.common import (
+    add_quiet,
+    face_with_tables,
+    no_stdio,
+    note,
+    output,
+    parse_size,
+    read_animation,
+)
 from facecast.errors import FacecastError
 from facecast.player.camera import VIEWS
 from facecast.player.size import DEFAULT_SIZE
@@ -17,6 +25,8 @@ def run(args: argparse.Namespace) -> int:
     """Write an animation on a face as an animated SVG (or, with --gouraud-frame, a
     Gouraud-shaded still of one frame)."""
     say = output(args).say  # progress lines: none with --quiet
+    no_stdio(args.output)
+    no_stdio(getattr(args, "raw", None), option="--raw")
     from facecast.fileio import write_text_atomic
     from facecast.player.svg import animated_svg, gouraud_svg
 
@@ -37,6 +47,12 @@ def run(args: argparse.Namespace) -> int:
         before = face.n_faces
         face = simplify_face(face, args.triangles)
         say(f"simplified {args.face} from {before} to {face.n_faces} triangles")
+        if face.n_faces > 1.1 * args.triangles:
+            note(f"--triangles {args.triangles}: {face.n_faces} is as few as this face goes "
+                 "with its feature points, eye holes and mouth slit kept")
+    elif args.triangles is not None:
+        note(f"--triangles {args.triangles}: {args.face} has {face.n_faces} triangles already; "
+             "it is drawn as it is")
     if frame is not None:
         text = gouraud_svg(face, seq, frame, size, view=args.view)
         write_text_atomic(args.output, text)

@@ -7,7 +7,7 @@ from functools import cache
 
 import numpy as np
 
-from facecast.errors import FacecastError
+from facecast.errors import OptionError
 from facecast.model._head_mesh import allocate, fan_faces, smoothstep, strip_faces
 from facecast.model._head_parts import Part, dental_arches, ear, eyeball, mirrored, tongue
 from facecast.model._head_shape import (
@@ -188,10 +188,10 @@ def _grid(layout: _Layout, n_faces: int) -> _Grid:
 
 def _check(triangles: object) -> int:
     if isinstance(triangles, bool) or not isinstance(triangles, int | np.integer):
-        raise FacecastError(f"default_face: triangles must be an int, not {triangles!r}")
+        raise OptionError("triangles", "must be a whole number", repr(triangles))
     if not MIN_TRIANGLES <= triangles <= MAX_TRIANGLES:
-        raise FacecastError(f"default_face: triangles must be {MIN_TRIANGLES:,} to "
-                            f"{MAX_TRIANGLES:,}, not {triangles:,}")
+        raise OptionError("triangles", f"the default face is made with {MIN_TRIANGLES:,} to "
+                          f"{MAX_TRIANGLES:,}", f"{triangles:,}")
     return int(triangles)
 
 

@@ -30,6 +30,7 @@ from facecast.codec.fba.syntax import (
     OBJECT_START_CODES,
     PLANE_START_CODE,
     PLANE_START_CODES,
+    EncoderOptionError,
     StreamInfo,
     read_intra_fields,
 )
@@ -359,6 +360,10 @@ def describe_plain(data: bytes, path: str | os.PathLike | None = None) -> Stream
 def plain_units(data: bytes, frames_per_unit: int) -> list[Unit]:
     """gBSD units of a plain stream written with plane start codes: the object header, then
     one unit per run of frames (cut at their byte-aligned plane start codes), then the end."""
+    if isinstance(frames_per_unit, bool) or not isinstance(frames_per_unit, int | np.integer) \
+            or frames_per_unit < 1:
+        raise EncoderOptionError("segment_frames", "a gBSD unit holds at least 1 frame",
+                                 repr(frames_per_unit))
     code = START_CODE_PREFIX + bytes([PLANE_START_CODE])
     starts, at = [], data.find(code)
     while at >= 0:

@@ -10,6 +10,7 @@ layout (``scalable``) shares the quantiser, the range rule and the FAP 1/2 weigh
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,7 +144,15 @@ def frame_skips(frame_numbers: np.ndarray) -> np.ndarray:
 
 
 def frame_rate_fields(fps: float) -> tuple[int, int, int]:
-    """(frame_rate, seconds, frequency_offset) whose rate is closest to ``fps``."""
+    """(frame_rate, seconds, frequency_offset) whose rate is closest to ``fps``; a rate the
+    fields cannot hold (above 255.94 or below 1/16 frame/s) is written as the nearest one they
+    can, with an EncoderWarning."""
+    top = 255 + 15 / 16
+    if not 1 / 16 <= fps <= top:
+        warnings.warn(EncoderWarning(
+            f"the plain layout's frame rate fields hold 1/16 to {top:g} frames/s: {fps:g} "
+            f"is written as {min(max(fps, 1 / 16), top):g} (the scalable layout keeps it)"),
+            stacklevel=2)
     best: tuple[float, int, int, int] | None = None
     for offset in (0, 1):
         scale = 1000.0 / 1001.0 if offset else 1.0
