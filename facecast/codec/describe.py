@@ -145,8 +145,12 @@ def describe_fba(source: Source) -> Facts:
             "intra_frames": intra, "plane_start_codes": sum(1 for row in rows if row[3]),
             "plane_start_frames": [first for first, _, _, plane in rows if plane]}
     duration = seq.duration
+    coding = info.coding
+    if coding == "scalable":  # the layout is "layout"; the coding is that of its layers
+        coding = "dct" if any(lay["coding"] == "dct" for lay in structure["layers"]) \
+            else "arithmetic"
     facts.update({
-        "coding": info.coding, "fps": seq.fps, "frames": seq.n_frames, "duration": duration,
+        "coding": coding, "fps": seq.fps, "frames": seq.n_frames, "duration": duration,
         "size": len(data),
         "bitrate": len(data) * 8 / duration / 1000 if duration > 0 else 0.0,
         "active_faps": seq.active_faps().tolist(), "fap_quant": info.fap_quant, **structure})
