@@ -111,8 +111,11 @@ def note(text: str) -> None:
 
 @cache
 def registry() -> FormatRegistry:
-    """Every file format the commands know: the codec's, the adaptation's and the players'."""
-    return FormatRegistry(CODEC_FORMATS + ADAPTATION_FORMATS + PLAYER_FORMATS)
+    """Every file format the commands know: the codec's, the adaptation's, the players' and
+    capture's."""
+    from facecast.capture.formats import CAPTURE_FORMATS
+
+    return FormatRegistry(CODEC_FORMATS + ADAPTATION_FORMATS + PLAYER_FORMATS + CAPTURE_FORMATS)
 
 
 def check_outputs(outputs: list, inputs: list) -> None:

@@ -1,0 +1,256 @@
+"""Marker file readers: TRC (Motion Analysis / OpenSim), CSV (mocap and tracking tools), C3D.
+
+Each returns a :class:`MarkerData` in metres. ``units`` overrides the file's unit; TRC takes it
+from its header (``Units``), C3D from ``POINT:UNITS``, CSV from a ``# units: mm`` comment line
+or else millimetres. Missing samples (empty fields, ``NA``, ``NaN``; in C3D a negative
+residual) become NaN.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+import tempfile
+
+import numpy as np
+
+from facecast.capture.markers import MarkerData, unit_scale
+from facecast.errors import FileLocatedError
+
+#: Fields that mean "not seen" in text marker files (case-insensitive).
+MISSING = frozenset({"", "na", "nan", "n/a", "-", "null", "none"})
+_AXIS = re.compile(r"^(?P<name>.+?)[_.:\s]+(?P<axis>[xyzXYZ])(?:\s*\((?P<unit>\w+)\))?$")
+_COMMENT_KEY = re.compile(r"^#\s*(?P<key>\w+)\s*[:=]\s*(?P<value>\S+)")
+
+
+class MarkerFileError(FileLocatedError):
+    """A malformed marker file, located by file and line."""
+
+
+def _decode(data: bytes, name: str) -> list[str]:
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise MarkerFileError(f"not UTF-8 text (byte {exc.start})", name) from None
+    return text.splitlines()
+
+
+def _numbers(fields: list[str], name: str, line: int) -> np.ndarray:
+    out = np.empty(len(fields))
+    for i, field in enumerate(fields):
+        f = field.strip()
+        if f.lower() in MISSING:
+            out[i] = np.nan
+            continue
+        try:
+            out[i] = float(f)
+        except ValueError:
+            raise MarkerFileError(f"field {i + 1} is {f!r}, not a number", name, line) from None
+    return out
+
+
+def _finish(names: list[str], rows: list[np.ndarray], frames: list[float], fps: float,
+            scale: float, name: str, line: int) -> MarkerData:
+    if not rows:
+        raise MarkerFileError("no frames", name, line)
+    pos = np.array(rows, dtype=float).reshape(len(rows), len(names), 3) * scale
+    return MarkerData(tuple(names), pos, float(fps), np.array(frames, dtype=int), name)
+
+
+def _rate_from_times(times: list[float], name: str) -> float:
+    diffs = np.diff(np.asarray(times, dtype=float))
+    diffs = diffs[np.isfinite(diffs) & (diffs > 0)]
+    if diffs.size == 0:
+        raise MarkerFileError("the time column gives no frame rate", name)
+    rate = float(1.0 / np.median(diffs))
+    nearest = round(rate)
+    return float(nearest) if nearest and abs(rate - nearest) < 1e-3 * rate else rate
+
+
+# ---------------------------------------------------------------------------------- TRC
+def read_trc(data: bytes, name: str, units: str | None = None) -> MarkerData:
+    """A TRC file: header lines (DataRate ... Units ...), marker names on line 4, X1 Y1 Z1 on
+    line 5, then ``Frame# Time x y z ...`` rows, tab-separated."""
+    lines = _decode(data, name)
+    if len(lines) < 5 or not lines[0].startswith("PathFileType"):
+        raise MarkerFileError("not a TRC file (no PathFileType header)", name, 1)
+    keys = lines[1].split("\t")
+    values = lines[2].split("\t")
+    header = {k.strip(): v.strip() for k, v in zip(keys, values, strict=False)}
+    try:
+        fps = float(header["DataRate"])
+    except (KeyError, ValueError):
+        raise MarkerFileError("the header gives no DataRate", name, 3) from None
+    unit = units or header.get("Units") or ""
+    if not unit:
+        raise MarkerFileError("the header gives no Units", name, 3)
+    scale = unit_scale(unit)
+    cells = lines[3].rstrip("\r\n").split("\t")
+    names = [c.strip() for c in cells[2:] if c.strip()]
+    if not names:
+        raise MarkerFileError("line 4 names no marker", name, 4)
+    width = 2 + 3 * len(names)
+    rows, frames = [], []
+    for lineno in range(6, len(lines) + 1):
+        raw = lines[lineno - 1]
+        if not raw.strip():
+            continue
+        fields = raw.split("\t")
+        if len(fields) < width and len(fields) >= 2 and raw.endswith("\t"):
+            fields += [""] * (width - len(fields))  # trailing markers left out
+        if len(fields) != width:
+            raise MarkerFileError(f"{len(fields)} columns, expected {width} (frame, time and "
+                                  f"x y z of {len(names)} markers)", name, lineno)
+        numbers = _numbers(fields, name, lineno)
+        if not np.isfinite(numbers[0]):
+            raise MarkerFileError("no frame number", name, lineno)
+        frames.append(numbers[0])
+        rows.append(numbers[2:])
+    return _finish(names, rows, frames, fps, scale, name, len(lines))
+
+
+# ---------------------------------------------------------------------------------- CSV
+def csv_delimiter(line: str) -> str:
+    """The separator of a CSV header line: ';', tab or ','."""
+    counts = {d: line.count(d) for d in (";", "\t", ",")}
+    return max(counts, key=counts.get)
+
+
+def read_csv(data: bytes, name: str, units: str | None = None, fps: float | None = None
+             ) -> MarkerData:
+    """A CSV marker file: a frame column, optionally a time column, ``NAME_x, NAME_y, NAME_z``
+    columns; ``,``, ``;`` or tab separated. ``# units: mm`` and ``# fps: 120`` comment lines
+    give the unit and rate (else millimetres, and the rate from the time column)."""
+    lines = _decode(data, name)
+    meta: dict[str, str] = {}
+    head_line = None
+    for lineno, raw in enumerate(lines, start=1):
+        text = raw.strip()
+        if not text:
+            continue
+        if text.startswith("#"):
+            match = _COMMENT_KEY.match(text)
+            if match:
+                meta[match["key"].lower()] = match["value"]
+            continue
+        head_line = lineno
+        break
+    if head_line is None:
+        raise MarkerFileError("no header line", name, max(len(lines), 1))
+    delim = csv_delimiter(lines[head_line - 1])
+    header = [c.strip().strip('"') for c in lines[head_line - 1].split(delim)]
+    frame_col = time_col = None
+    markers: dict[str, dict[str, int]] = {}
+    header_unit = None
+    for col, cell in enumerate(header):
+        low = cell.lower()
+        if low in ("frame", "frame#", "frames", "frame_number", "frameno", "frame number"):
+            frame_col = col
+        elif low in ("time", "time_s", "time (s)", "timestamp", "t"):
+            time_col = col
+        else:
+            match = _AXIS.match(cell)
+            if not match:
+                raise MarkerFileError(f"column {col + 1} ({cell!r}) is neither the frame, the "
+                                      "time nor NAME_x/NAME_y/NAME_z", name, head_line)
+            markers.setdefault(match["name"], {})[match["axis"].lower()] = col
+            header_unit = header_unit or match["unit"]
+    if frame_col is None and time_col is None:
+        raise MarkerFileError("no frame column", name, head_line)
+    for marker, axes in markers.items():
+        if set(axes) != {"x", "y", "z"}:
+            raise MarkerFileError(f"marker {marker} lacks "
+                                  f"{', '.join(a for a in 'xyz' if a not in axes)}", name,
+                                  head_line)
+    if not markers:
+        raise MarkerFileError("the header names no marker", name, head_line)
+    names = list(markers)
+    order = np.array([markers[m][a] for m in names for a in "xyz"])
+    scale = unit_scale(units or meta.get("units") or header_unit or "mm")
+    rows, frames, times = [], [], []
+    for lineno in range(head_line + 1, len(lines) + 1):
+        raw = lines[lineno - 1]
+        if not raw.strip() or raw.lstrip().startswith("#"):
+            continue
+        fields = [f.strip().strip('"') for f in raw.split(delim)]
+        if len(fields) != len(header):
+            raise MarkerFileError(f"{len(fields)} columns, expected {len(header)}", name,
+                                  lineno)
+        numbers = _numbers(fields, name, lineno)
+        rows.append(numbers[order])
+        if frame_col is not None:
+            if not np.isfinite(numbers[frame_col]):
+                raise MarkerFileError("no frame number", name, lineno)
+            frames.append(numbers[frame_col])
+        else:
+            frames.append(len(frames))
+        if time_col is not None:
+            times.append(numbers[time_col])
+    rate = fps or (float(meta["fps"]) if "fps" in meta else
+                   float(meta["rate"]) if "rate" in meta else None)
+    if rate is None:
+        if time_col is None:
+            raise MarkerFileError("no frame rate: give a time column or a '# fps: N' line",
+                                  name, head_line)
+        rate = _rate_from_times(times, name) if len(times) > 1 else 1.0
+    return _finish(names, rows, frames, rate, scale, name, len(lines))
+
+
+# ---------------------------------------------------------------------------------- C3D
+def c3d_size_check(data: bytes, name: str) -> None:
+    """Refuse a C3D file shorter than its header says (ezc3d would read past its end)."""
+    param = data[0]
+    if param < 2 or len(data) < param * 512:
+        raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, the parameter section "
+                              f"starts at byte {(param - 1) * 512}", name)
+    processor = data[(param - 1) * 512 + 3]
+    if processor not in (84, 85, 86):
+        raise MarkerFileError(f"corrupt C3D file: processor type {processor} (expected 84, 85 "
+                              "or 86)", name)
+    order = ">" if processor == 86 else "<"
+    blocks = data[(param - 1) * 512 + 2]
+    points, analog, first, last = np.frombuffer(data, np.dtype(f"{order}u2"), 4, 2)
+    scale = float(np.frombuffer(data, np.dtype(f"{order}f4"), 1, 12)[0]) \
+        if processor != 85 else -1.0
+    start = int(np.frombuffer(data, np.dtype(f"{order}u2"), 1, 16)[0])
+    frames = max(int(last) - int(first) + 1, 0)
+    word = 4 if scale < 0 else 2
+    need = max((param - 1 + blocks) * 512, (start - 1) * 512
+               + frames * (int(points) * 4 + int(analog)) * word)
+    if len(data) < need:
+        raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, its header describes "
+                              f"{need}", name)
+
+
+def read_c3d(data: bytes, name: str, units: str | None = None) -> MarkerData:
+    """A C3D file, read with ezc3d; POINT:UNITS gives the unit, a negative residual a gap."""
+    import ezc3d
+
+    if len(data) < 512 or data[1] != 0x50:
+        raise MarkerFileError("not a C3D file (no 0x50 in the header's second byte)", name)
+    c3d_size_check(data, name)
+    fd, tmp = tempfile.mkstemp(suffix=".c3d")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+        try:
+            c3d = ezc3d.c3d(tmp)
+        except (RuntimeError, ValueError, IndexError, io.UnsupportedOperation) as exc:
+            raise MarkerFileError(f"corrupt C3D file: {exc}", name) from None
+    finally:
+        os.unlink(tmp)
+    point = c3d["parameters"]["POINT"]
+    names = [str(n).strip() for n in point["LABELS"]["value"]]
+    fps = float(np.ravel(point["RATE"]["value"])[0])
+    unit = units or "".join(np.ravel(point.get("UNITS", {}).get("value", ["mm"]))).strip() or "mm"
+    points = np.asarray(c3d["data"]["points"], dtype=float)  # (4, markers, frames)
+    if points.shape[-1] == 0 or not names:
+        raise MarkerFileError("no frames", name)
+    pos = np.transpose(points[:3], (2, 1, 0)).copy()
+    residuals = np.asarray(c3d["data"]["meta_points"]["residuals"], dtype=float)
+    if residuals.size:
+        pos[np.transpose(residuals[0] < 0)] = np.nan
+    first = int(c3d["header"]["points"]["first_frame"])
+    frames = np.arange(first, first + pos.shape[0])
+    return MarkerData(tuple(names[:pos.shape[1]]), pos * unit_scale(unit), fps, frames, name)
