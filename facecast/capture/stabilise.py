@@ -1,0 +1,76 @@
+"""Rigid fits of the stabilisation markers, frame by frame (Kabsch / SVD), and Euler angles.
+
+For each frame t the stabilisation markers m_t are fitted to the reference m_ref as
+m_t ~ R_t (m_ref - c_ref) + c_t, with c the centroids of the markers seen in both, and
+R_t = V U^T from the SVD U D V^T of (m_ref - c_ref)^T (m_t - c_t); when det(V U^T) < 0 the
+last column of V is negated so that R_t is a rotation, not a reflection.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: The fewest stabilisation markers a rigid fit takes.
+MIN_STAB = 3
+
+
+@dataclass(frozen=True)
+class RigidFit:
+    """Per frame: rotation (F, 3, 3), the centroids of the fitted markers in the frame and in
+    the reference (F, 3), the fit's RMS residual (metres) and whether the fit was made."""
+
+    rotation: np.ndarray
+    centre: np.ndarray
+    ref_centre: np.ndarray
+    residual: np.ndarray
+    valid: np.ndarray
+
+    def stabilise(self, positions: np.ndarray) -> np.ndarray:
+        """Markers (F, M, 3) expressed in the reference's frame: R_t^T (m_t - c_t) + c_ref;
+        NaN in frames without a fit."""
+        local = positions - self.centre[:, None, :]
+        out = np.einsum("fji,fmj->fmi", self.rotation, local) + self.ref_centre[:, None, :]
+        out[~self.valid] = np.nan
+        return out
+
+
+def rigid_fit(reference: np.ndarray, frames: np.ndarray) -> RigidFit:
+    """Best rigid fit (Kabsch) of the reference markers (K, 3) to each frame's (F, K, 3); the
+    markers a frame lacks (NaN) are left out of its fit; < 3 left: no fit."""
+    seen = np.isfinite(frames).all(axis=2) & np.isfinite(reference).all(axis=1)[None, :]
+    w = seen.astype(float)
+    count = w.sum(axis=1)
+    valid = count >= MIN_STAB
+    safe = np.maximum(count, 1.0)[:, None]
+    q = np.where(seen[..., None], frames, 0.0)
+    p = np.where(seen[..., None], np.nan_to_num(reference)[None], 0.0)
+    cq = q.sum(axis=1) / safe
+    cp = p.sum(axis=1) / safe
+    dp = (p - cp[:, None]) * w[..., None]
+    dq = (q - cq[:, None]) * w[..., None]
+    h = np.einsum("fki,fkj->fij", dp, dq)
+    u, _, vt = np.linalg.svd(h)
+    v = np.transpose(vt, (0, 2, 1))
+    ut = np.transpose(u, (0, 2, 1))
+    d = np.sign(np.linalg.det(v @ ut))
+    d[d == 0] = 1.0
+    v[:, :, 2] *= d[:, None]
+    r = v @ ut
+    r[~valid] = np.eye(3)
+    fitted = np.einsum("fij,fkj->fki", r, p - cp[:, None]) + cq[:, None]
+    err = np.where(seen, np.linalg.norm(fitted - q, axis=2), 0.0)
+    residual = np.sqrt((err ** 2).sum(axis=1) / safe[:, 0])
+    residual[~valid] = np.nan
+    return RigidFit(r, cq, cp, residual, valid)
+
+
+def euler_yxz(rotation: np.ndarray) -> np.ndarray:
+    """Angles (F, 3) = (pitch about x, yaw about y, roll about z), radians, of rotations
+    R = R_y(yaw) R_x(pitch) R_z(roll), the order the deformer composes FAP 49, 48 and 50."""
+    r = np.asarray(rotation)
+    pitch = np.arcsin(np.clip(-r[..., 1, 2], -1.0, 1.0))
+    yaw = np.arctan2(r[..., 0, 2], r[..., 2, 2])
+    roll = np.arctan2(r[..., 1, 0], r[..., 1, 1])
+    return np.stack([pitch, yaw, roll], axis=-1)
