@@ -88,3 +88,16 @@ CAPTURE_FORMATS: tuple[FileFormat, ...] = (
     FileFormat("csv-markers", "CSV marker trajectories", (".csv",), _csv, _load_csv,
                _describer(_load_csv), marker_text),
 )
+
+
+#: The marker formats' names in the registry.
+MARKER_FORMATS: tuple[str, ...] = tuple(f.name for f in CAPTURE_FORMATS)
+
+
+def load_markers(source: Source, format_name: str, units: str | None = None):
+    """Marker data from a source of one of :data:`MARKER_FORMATS`, ``units`` overriding the
+    file's unit."""
+    from facecast.capture.readers import read_c3d, read_csv, read_trc
+
+    reader = {"trc": read_trc, "c3d": read_c3d, "csv-markers": read_csv}[format_name]
+    return reader(source.data(), source.name, units=units)

@@ -36,8 +36,10 @@ class MarkerMap:
     source: str = ""
 
     def check(self, names: tuple[str, ...], data_name: str = "the marker data") -> None:
-        """Every mapped marker must be in the data: else an error naming the map's line."""
-        for marker in (*self.points, *self.stab):
+        """Every mapped marker must be in the data: else an error naming the map's line (the
+        first such line)."""
+        used = sorted((*self.points, *self.stab), key=lambda m: self.lines.get(m) or 0)
+        for marker in used:
             if marker not in names:
                 raise MarkerMapError(f"marker {marker} is not in {data_name} (it has "
                                      f"{', '.join(names[:8])}{' ...' if len(names) > 8 else ''})",

@@ -1,0 +1,106 @@
+"""``facecast capture markers``: marker file + map to a .fap file; bad input is one line
+naming the file and place, exit 2, and no output written."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from facecast.capture.markers import MarkerData
+from facecast.capture.synthetic import face_markers, map_text
+from facecast.capture.writers import csv_text, trc_text, write_c3d
+from facecast.cli import main
+from facecast.codec.fap_text import read_fap
+from facecast.codec.feature_point_file import read_feature_points
+
+from .test_capture_loop import TRUTH, truth_sequence
+
+
+@pytest.fixture(scope="module")
+def take(tmp_path_factory):
+    from facecast.animation.fat import build_fat
+    from facecast.model.default_face import default_face
+
+    face, _ = build_fat(default_face())
+    data, mapping = face_markers(face, truth_sequence())
+    folder = tmp_path_factory.mktemp("take")
+    (folder / "take.csv").write_text(csv_text(data, units="cm"))
+    (folder / "take.trc").write_text(trc_text(data))
+    (folder / "face.map").write_text(map_text(mapping))
+    return folder, data, face
+
+
+def test_markers_to_fap(take, tmp_path, capsys):
+    folder, data, face = take
+    out = tmp_path / "out.fap"
+    points = tmp_path / "perf.points"
+    code = main(["capture", "markers", str(folder / "take.csv"), "--map",
+                 str(folder / "face.map"), "-o", str(out), "--points-out", str(points)])
+    assert code == 0, capsys.readouterr().err
+    said = capsys.readouterr().out
+    assert "neutral: frames 0..11" in said and "4 stabilisation markers" in said
+    seq = read_fap(out)
+    truth = truth_sequence()
+    assert seq.n_frames == truth.n_frames and seq.fps == truth.fps
+    for fap in TRUTH:
+        assert np.corrcoef(seq.values[:, fap - 1], truth.values[:, fap - 1])[0, 1] > 0.999
+    # the neutral's feature points: a points file and a mesh that facecast fat reads
+    bound = read_feature_points(points)
+    assert len(bound) == len(face.feature_points)
+    face_xml = tmp_path / "perf.xml"
+    assert main(["fat", str(tmp_path / "perf.obj"), "--points", str(points), "-o",
+                 str(face_xml), "-q"]) == 0
+    from facecast.codec.face_xml import read_face
+
+    performer = read_face(face_xml)
+    assert performer.fapu.MW == pytest.approx(face.fapu.MW, rel=1e-3)
+
+
+def test_units_and_neutral_options(take, tmp_path, capsys):
+    folder, _, _ = take
+    out = tmp_path / "out.fap"
+    # the CSV is in cm: read as mm the face is 10 times smaller, the FAPs (ratios) the same
+    assert main(["capture", "markers", str(folder / "take.csv"), "--map",
+                 str(folder / "face.map"), "-o", str(out), "--units", "mm", "--neutral",
+                 "3-8", "-q"]) == 0
+    seq = read_fap(out)
+    assert np.corrcoef(seq.values[:, 2], truth_sequence().values[:, 2])[0, 1] > 0.999
+    assert capsys.readouterr().out == ""
+
+
+def _fails(capsys, argv: list[str], out) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and not out.exists(), err
+    return err[0]
+
+
+def test_bad_input_is_one_line_exit_2_no_output(take, tmp_path, capsys):
+    folder, data, _ = take
+    out = tmp_path / "out.fap"
+    take_csv, the_map = str(folder / "take.csv"), str(folder / "face.map")
+    base = ["capture", "markers", take_csv, "--map", the_map, "-o", str(out)]
+    bad_map = tmp_path / "bad.map"
+    bad_map.write_text("# map\nHead stab\nSomeone 2.1\n")
+    line = _fails(capsys, ["capture", "markers", take_csv, "--map", str(bad_map), "-o",
+                           str(out)], out)
+    assert line.startswith(f"facecast: error: {bad_map}:2: marker Head is not in {take_csv}")
+    empty = tmp_path / "empty.trc"
+    empty.write_text("".join(trc_text(data).splitlines(True)[:6]))
+    line = _fails(capsys, ["capture", "markers", str(empty), "--map", the_map, "-o",
+                           str(out)], out)
+    assert line == f"facecast: error: {empty}:6: no frames"
+    corrupt = tmp_path / "cut.c3d"
+    write_c3d(MarkerData(data.names[:3], data.positions[:50, :3], 60.0, np.arange(50)),
+              corrupt)
+    corrupt.write_bytes(corrupt.read_bytes()[:1500])
+    line = _fails(capsys, ["capture", "markers", str(corrupt), "--map", the_map, "-o",
+                           str(out)], out)
+    assert line.startswith(f"facecast: error: {corrupt}: truncated C3D file")
+    line = _fails(capsys, base + ["--neutral", "5-x"], out)
+    assert line == "facecast: error: --neutral 5-x: expected FRAME or FIRST-LAST"
+    line = _fails(capsys, base + ["--units", "inch"], out)
+    assert line.startswith("facecast: error: --units inch: unknown unit")
+    line = _fails(capsys, ["capture", "markers", the_map, "--map", the_map, "-o", str(out)],
+                  out)
+    assert "capture markers reads" in line
