@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-from facecast.capture.marker_map import MarkerMap, read_marker_map
+from facecast.capture.marker_map import MarkerMap, MarkerMapError, read_marker_map
 from facecast.capture.markers import MarkerData
 from facecast.capture.solve import CaptureWarning, fill_gaps, parse_neutral, solve
 from facecast.capture.synthetic import SKULL, face_markers, map_text, marker_name
@@ -141,3 +141,11 @@ def test_neutral_chosen_by_frame_numbers(recording):
     check_accuracy(truth, got.sequence)
     with pytest.raises(OptionError, match="no such frame"):
         solve(data, mapping, neutral=(900, 910))
+
+
+def test_a_map_without_the_fapu_points_is_named(recording):
+    truth, data, mapping = recording
+    points = {m: fp for m, fp in mapping.points.items() if fp not in ("9.15", "8.4")}
+    with pytest.raises(MarkerMapError, match="^face.map: the FAPU need feature points no "
+                                             "marker is mapped to: 9.15, 8.4$"):
+        solve(data, MarkerMap(points, mapping.stab, source="face.map"))

@@ -33,13 +33,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from facecast.animation.fat import JAW_CARRIED
-from facecast.capture.marker_map import MarkerMap
+from facecast.capture.marker_map import MarkerMap, MarkerMapError
 from facecast.capture.markers import MarkerData
 from facecast.capture.stabilise import MIN_STAB, RigidFit, euler_yxz, rigid_fit
 from facecast.errors import FacecastError, OptionError
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import FAPS, NUM_FAPS
-from facecast.mpeg4.fapu import AU_RADIANS, Fapu, fapu_from_points
+from facecast.mpeg4.fapu import AU_RADIANS, Fapu, MissingFeaturePointsError, fapu_from_points
 from facecast.mpeg4.feature_points import feature_point
 
 #: Longest gap filled by interpolation, in seconds (at least one frame).
@@ -224,7 +224,11 @@ def solve(data: MarkerData, marker_map: MarkerMap, neutral: tuple[int, int] | No
     axes = face_axes(points, None if fit is None else fit.rotation[centre_frame])
     centre = points.get("9.15", np.mean(base, axis=0))
     local = {fp: axes @ (p - centre) for fp, p in points.items()}
-    fapu = fapu_from_points(_neutral_for_fapu(local))
+    try:
+        fapu = fapu_from_points(_neutral_for_fapu(local))
+    except MissingFeaturePointsError as exc:
+        raise MarkerMapError("the FAPU need feature points no marker is mapped to: "
+                             + ", ".join(exc.points()), marker_map.source) from None
     # gaps, then displacements in the face's frame
     face, filled = fill_gaps(face, max(1, round(max_gap_seconds * data.fps)))
     disp = np.einsum("ij,fmj->fmi", axes, face - base[None])
