@@ -59,3 +59,15 @@ def test_a_marker_the_data_lacks_is_named_with_the_map_line():
     with pytest.raises(MarkerMapError, match=r"^face.map:6: marker RMouthCorner is not in "
                                              r"take.trc"):
         m.check(("HeadBandL", "HeadBandR", "Nose", "LMouthCorner"), "take.trc")
+
+
+def test_the_documented_example_map_reads():
+    """docs/capture.md's example map is a map this reader takes, as documented."""
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "capture.md").read_text()
+    block = doc.split("One marker a line; `#` starts a comment:\n\n", 1)[1].split("\n\n")[0]
+    m = read_marker_map("\n".join(line[4:] for line in block.splitlines()).encode(), "doc")
+    assert m.stab == ("HeadBandL", "HeadBandR", "NoseBridge", "Sideburn_L")
+    assert m.points == {"LMouthCorner": "8.3", "RMouthCorner": "8.4", "Chin": "2.1"}
+    assert m.ignore == ("Scratch",)
