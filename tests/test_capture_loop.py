@@ -149,3 +149,15 @@ def test_a_map_without_the_fapu_points_is_named(recording):
     with pytest.raises(MarkerMapError, match="^face.map: the FAPU need feature points no "
                                              "marker is mapped to: 9.15, 8.4$"):
         solve(data, MarkerMap(points, mapping.stab, source="face.map"))
+
+
+def test_capture_axes_do_not_matter(recording):
+    """The same take in a Z-up laboratory frame, turned and moved: the same FAPs."""
+    truth, data, mapping = recording
+    z_up = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]]).T  # y -> z
+    assert np.isclose(np.linalg.det(z_up), 1.0)
+    moved = MarkerData(data.names, data.positions @ z_up.T + [1.5, -0.3, 1.7], FPS,
+                       data.frame_numbers, "lab")
+    a, b = solve(data, mapping).sequence, solve(moved, mapping).sequence
+    np.testing.assert_array_equal(a.mask, b.mask)
+    np.testing.assert_allclose(a.values, b.values, atol=1e-6 * 20000)
