@@ -24,9 +24,9 @@ __all__ = ["STDIO", "Output", "add_quiet", "aqos_path_for", "check_outputs", "er
 STDIO = "-"
 
 
-def shown(name: str | os.PathLike) -> str:
-    """An output's name in a progress line ("standard output" for -)."""
-    return "standard output" if os.fspath(name) == STDIO else os.fspath(name)
+def shown(name: str | os.PathLike, stdio: str = "standard output") -> str:
+    """A file's name in a message: ``stdio`` ("standard output", "standard input") for -."""
+    return stdio if os.fspath(name) == STDIO else os.fspath(name)
 
 
 @dataclass(frozen=True)

@@ -51,7 +51,8 @@ def run(args: argparse.Namespace) -> int:
     seq = registry().load(input_source(args.input), "fap", reader="encode",
                           hint={"fba": "decode"})
     if seq.n_frames == 0:
-        raise FacecastError(f"{shown_input(args.input)}: the animation has no frame to encode")
+        source = shown(args.input, "standard input")
+        raise FacecastError(f"{source}: the animation has no frame to encode")
     if args.scalable:
         data, units = write_scalable(seq, options)
     else:
@@ -77,11 +78,6 @@ def run(args: argparse.Namespace) -> int:
         write_output(aqos_path, aqos)
         out.say(f"wrote {aqos_path}  (AQoS: bitrate, cost and quality per LoA and frame rate)")
     return 0
-
-
-def shown_input(name: str) -> str:
-    """An input's name in a message ("standard input" for -)."""
-    return "standard input" if name == STDIO else name
 
 
 def register(sub: argparse._SubParsersAction) -> None:
