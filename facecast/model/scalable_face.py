@@ -1,0 +1,148 @@
+"""ScalableFace: a face encoded once for several resolutions (chapter 12.4.2).
+
+Each mesh's vertices are in collapse order, so level ``l`` uses the vertex prefix
+``vertices[:vertex_counts[l]]``; its triangles are a few contiguous blocks of one list that
+holds every cluster C(i, j) once. The animation table is the full mesh's: a level keeps the
+FaceDefMesh entries of the vertices it has (a prefix selection, no recomputation). Feature
+points lie in every level's prefix.
+
+    levels = {"skin": MeshLevels(faces, vertex_counts, blocks), ...}
+    scalable = ScalableFace(full_face, levels)
+    phone = scalable.level(0)            # a plain FaceModel, coarsest level
+
+Levels are numbered from 0 (coarsest) to ``n_levels - 1`` (the full face).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from facecast.errors import FaceDefinitionError
+from facecast.model.face_model import FaceDefMesh, FaceDefTable, FaceModel, Mesh
+
+__all__ = ["MeshLevels", "ScalableFace"]
+
+
+@dataclass(eq=False)
+class MeshLevels:
+    """How one mesh makes each level: a vertex prefix and blocks of a shared face list."""
+
+    faces: np.ndarray  # (m_all, 3) the triangles of every cluster, in block order
+    vertex_counts: np.ndarray  # (L,) vertices of each level, non-decreasing
+    blocks: tuple[np.ndarray, ...]  # L arrays (k, 2) of [start, stop) rows of ``faces``
+
+    def __post_init__(self) -> None:
+        self.faces = np.ascontiguousarray(self.faces, dtype=np.int64).reshape(-1, 3)
+        self.vertex_counts = np.asarray(self.vertex_counts, dtype=np.int64).reshape(-1)
+        self.blocks = tuple(np.asarray(b, dtype=np.int64).reshape(-1, 2) for b in self.blocks)
+        if len(self.blocks) != len(self.vertex_counts) or not len(self.blocks):
+            raise FaceDefinitionError("mesh levels: one block list and one vertex count per "
+                                      "level are needed")
+        if np.any(np.diff(self.vertex_counts) < 0) or self.vertex_counts[0] < 0:
+            raise FaceDefinitionError("mesh levels: vertex counts must not decrease")
+        m = len(self.faces)
+        for level, b in enumerate(self.blocks):
+            if b.size and (b.min() < 0 or b.max() > m or np.any(b[:, 1] < b[:, 0])):
+                raise FaceDefinitionError(f"mesh levels: a block of level {level} lies outside "
+                                          f"the face list (0..{m})")
+            rows = self.level_faces(level)
+            if rows.size and (rows.min() < 0 or rows.max() >= self.vertex_counts[level]):
+                raise FaceDefinitionError(f"mesh levels: a triangle of level {level} uses a "
+                                          f"vertex outside its {self.vertex_counts[level]}")
+
+    @property
+    def n_levels(self) -> int:
+        """Number of levels."""
+        return len(self.blocks)
+
+    def level_rows(self, level: int) -> np.ndarray:
+        """Indices into ``faces`` of a level's triangles, block by block."""
+        b = self.blocks[level]
+        if not len(b):
+            return np.zeros(0, np.int64)
+        return np.concatenate([np.arange(s, e) for s, e in b])
+
+    def level_faces(self, level: int) -> np.ndarray:
+        """The triangles (k, 3) of a level."""
+        return self.faces[self.level_rows(level)]
+
+    def n_triangles(self, level: int) -> int:
+        """Triangles of a level."""
+        return int(sum(e - s for s, e in self.blocks[level]))
+
+
+class ScalableFace:
+    """A full-resolution face in collapse order, with its levels and their geometric errors."""
+
+    def __init__(self, face: FaceModel, levels: Mapping[str, MeshLevels],
+                 errors: np.ndarray | None = None) -> None:
+        self.face = face
+        self.levels: dict[str, MeshLevels] = dict(levels)
+        counts = {lv.n_levels for lv in self.levels.values()}
+        if set(self.levels) != set(face.meshes):
+            raise FaceDefinitionError("a scalable face needs levels for every mesh, and only "
+                                      "for its meshes")
+        if len(counts) != 1:
+            raise FaceDefinitionError("every mesh of a scalable face needs the same number of "
+                                      "levels")
+        self.n_levels = counts.pop()
+        for name, lv in self.levels.items():
+            mesh = face.meshes[name]
+            if lv.vertex_counts[-1] != mesh.n_vertices:
+                raise FaceDefinitionError(f"mesh {name!r}: the finest level must hold all its "
+                                          f"{mesh.n_vertices} vertices")
+            if not np.array_equal(lv.level_faces(self.n_levels - 1), mesh.faces):
+                raise FaceDefinitionError(f"mesh {name!r}: the finest level must be the mesh's "
+                                          "own triangles")
+        for fp, binding in face.feature_points.items():
+            if binding.vertex >= self.levels[binding.mesh].vertex_counts[0]:
+                raise FaceDefinitionError(f"feature point {fp} is not in the coarsest level's "
+                                          f"vertices of mesh {binding.mesh!r}")
+        if errors is None:
+            errors = np.full(self.n_levels, np.nan)
+        self.errors = np.asarray(errors, dtype=np.float64).reshape(-1)
+        if len(self.errors) != self.n_levels:
+            raise FaceDefinitionError("a scalable face needs one geometric error per level")
+
+    def n_triangles(self, level: int) -> int:
+        """Triangles over all meshes at a level."""
+        return sum(lv.n_triangles(level) for lv in self.levels.values())
+
+    def n_vertices(self, level: int) -> int:
+        """Vertices over all meshes at a level."""
+        return int(sum(lv.vertex_counts[level] for lv in self.levels.values()))
+
+    def check_level(self, level: int) -> int:
+        """The level number, checked against the face's levels."""
+        if not 0 <= int(level) < self.n_levels:
+            raise FaceDefinitionError(f"level {level} is not one of the face's levels "
+                                      f"0..{self.n_levels - 1}")
+        return int(level)
+
+    def level(self, level: int) -> FaceModel:
+        """A level as a plain face: vertex prefixes, its triangles and the FAT's prefix."""
+        level = self.check_level(level)
+        meshes = []
+        for name, mesh in self.face.meshes.items():
+            n = int(self.levels[name].vertex_counts[level])
+            meshes.append(Mesh(
+                name, mesh.vertices[:n], self.levels[name].level_faces(level),
+                colors=None if mesh.colors is None else mesh.colors[:n],
+                uv=None if mesh.uv is None else mesh.uv[:n],
+                texture=mesh.texture, source=mesh.source))
+        tables = []
+        for table in self.face.tables:
+            entries = []
+            for entry in table.meshes:
+                keep = entry.coord_index < self.levels[entry.mesh].vertex_counts[level]
+                if keep.any():
+                    entries.append(FaceDefMesh(entry.mesh, entry.interval_borders,
+                                               entry.coord_index[keep],
+                                               entry.displacements[keep]))
+            tables.append(FaceDefTable(table.fap, entries, list(table.transforms),
+                                       table.high_level_select, table.origin))
+        return FaceModel(meshes, self.face.feature_points, tables, self.face.visemes,
+                         self.face.expressions, name=self.face.name)
