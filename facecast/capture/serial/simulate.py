@@ -13,9 +13,12 @@ returned ``SimulationLog`` says what was done to which counter, for tests to che
 
 from __future__ import annotations
 
+import fcntl
 import os
 import select
 import socket
+import struct
+import termios
 import time
 import tty
 from abc import ABC, abstractmethod
@@ -186,9 +189,27 @@ class PtyLink(Link):
             view = view[n:]
 
     def unplug(self, seconds: float) -> None:
+        self._drain()
         os.close(self.master)
         time.sleep(seconds)
         self._open()
+
+    def _drain(self, timeout: float = 1.0) -> None:
+        """Wait (up to ``timeout``) until the reader has taken every byte written: the plug is
+        pulled between two frames, as on a socket, whose close delivers what was sent."""
+        try:
+            fd = os.open(self.path, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
+        except OSError:
+            return
+        try:
+            end = time.monotonic() + timeout
+            while time.monotonic() < end:
+                pending = struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0" * 4))[0]
+                if pending == 0:
+                    return
+                time.sleep(0.002)
+        finally:
+            os.close(fd)
 
     def close(self) -> None:
         if self.master >= 0:
