@@ -260,19 +260,20 @@ def test_no_seams_on_the_full_resolution_face(tmp_path):
         _, mask = zbuffer_picture(ext, k)
         inner[k] = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
 
-    def leaks(seams: bool) -> list[np.ndarray]:
-        pics = [screenshots(optimised_svg(ext, background=bg, seams=seams), times, size,
+    def leaks(seams: bool, at: tuple[int, ...]) -> list[np.ndarray]:
+        when = [times[frames.index(k)] for k in at]
+        pics = [screenshots(optimised_svg(ext, background=bg, seams=seams), when, size,
                             tmp_path, f"seams-{seams}-{i}")
                 for i, bg in enumerate([MAGENTA, (0, 255, 0)])]
         return [np.abs(a[..., 1] - b[..., 1])[inner[k]] / 255.0
-                for a, b, k in zip(*pics, frames, strict=True)]
+                for a, b, k in zip(*pics, at, strict=True)]
 
-    for k, leak in zip(frames, leaks(True), strict=True):
+    for k, leak in zip(frames, leaks(True, frames), strict=True):
         assert leak.mean() < 0.005, (k, leak.mean())
         assert (leak > 0.02).mean() < 0.0025, (k, (leak > 0.02).sum())
         assert leak.max() < 0.5, (k, leak.max())
-    for leak in leaks(False):
-        assert leak.mean() > 0.05
+    (leak,) = leaks(False, frames[-1:])  # one time shows the grid: Chromium is slow here
+    assert leak.mean() > 0.05
 
 
 def _closeup(face, centre, width: float) -> Camera:
