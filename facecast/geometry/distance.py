@@ -1,0 +1,137 @@
+"""Distances between triangle surfaces: points sampled on one, their exact distance to the
+nearest triangle of the other.
+
+    d = point_to_surface(points, vertices, faces)
+    mean, worst = surface_distance(level_v, level_f, full_v, full_f)   # one way, a -> b
+
+The nearest triangle of a point is searched among the ``CANDIDATES`` triangles whose
+centroids are nearest to it (a k-d tree), and its distance is the exact point-to-triangle one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from scipy.spatial import cKDTree
+
+__all__ = ["CANDIDATES", "SAMPLES", "point_to_surface", "sample_surface", "surface_distance",
+           "symmetric_distance"]
+
+#: Triangles (by nearest centroid) among which each point's nearest one is searched.
+CANDIDATES = 16
+#: Points sampled on a surface when two surfaces are compared (besides its vertices).
+SAMPLES = 20_000
+
+
+def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int = SAMPLES,
+                   seed: int = 0) -> np.ndarray:
+    """Points (count, 3) spread over the triangles in proportion to their areas (a fixed
+    seed: the same surface gives the same points)."""
+    if not len(faces) or count <= 0:
+        return np.zeros((0, 3))
+    v = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+    total = area.sum()
+    if total <= 0:
+        return v[:, 0].copy()
+    rng = np.random.default_rng(seed)
+    tri = rng.choice(len(faces), size=count, p=area / total)
+    r1, r2 = rng.random(count), rng.random(count)
+    flip = r1 + r2 > 1
+    r1[flip], r2[flip] = 1 - r1[flip], 1 - r2[flip]
+    t = v[tri]
+    return t[:, 0] + r1[:, None] * (t[:, 1] - t[:, 0]) + r2[:, None] * (t[:, 2] - t[:, 0])
+
+
+def point_to_surface(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                     candidates: int = CANDIDATES) -> np.ndarray:
+    """Distance (k,) from each point to the nearest triangle of a surface."""
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    if not len(faces):
+        return np.full(len(points), np.inf)
+    tri = np.ascontiguousarray(vertices[faces], dtype=np.float64)
+    k = min(candidates, len(faces))
+    _, near = cKDTree(tri.mean(axis=1)).query(points, k=k)
+    near = np.ascontiguousarray(np.asarray(near, dtype=np.int64).reshape(len(points), k))
+    return _nearest_distance(points, tri, near)
+
+
+def surface_distance(a_vertices: np.ndarray, a_faces: np.ndarray, b_vertices: np.ndarray,
+                     b_faces: np.ndarray, count: int = SAMPLES) -> tuple[float, float]:
+    """Mean and largest distance from surface a (its vertices and points sampled on it) to
+    surface b."""
+    used = np.unique(a_faces)
+    points = np.concatenate([a_vertices[used], sample_surface(a_vertices, a_faces, count)])
+    d = point_to_surface(points, b_vertices, b_faces)
+    return float(d.mean()), float(d.max())
+
+
+def symmetric_distance(a_vertices: np.ndarray, a_faces: np.ndarray, b_vertices: np.ndarray,
+                       b_faces: np.ndarray, count: int = SAMPLES) -> tuple[float, float]:
+    """Mean and Hausdorff distance between two surfaces: the larger of the two one-way
+    means, and the largest distance either way."""
+    ma, ha = surface_distance(a_vertices, a_faces, b_vertices, b_faces, count)
+    mb, hb = surface_distance(b_vertices, b_faces, a_vertices, a_faces, count)
+    return max(ma, mb), max(ha, hb)
+
+
+@njit(cache=True, nogil=True)
+def _triangle_distance2(px, py, pz, t):  # pragma: no cover
+    """Squared distance from a point to a triangle (3, 3) (closest point by Voronoi region)."""
+    ax, ay, az = t[0, 0], t[0, 1], t[0, 2]
+    abx, aby, abz = t[1, 0] - ax, t[1, 1] - ay, t[1, 2] - az
+    acx, acy, acz = t[2, 0] - ax, t[2, 1] - ay, t[2, 2] - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        return apx * apx + apy * apy + apz * apz
+    bpx, bpy, bpz = px - t[1, 0], py - t[1, 1], pz - t[1, 2]
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    if d3 >= 0.0 and d4 <= d3:
+        return bpx * bpx + bpy * bpy + bpz * bpz
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        qx, qy, qz = ax + v * abx, ay + v * aby, az + v * abz
+        return (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2
+    cpx, cpy, cpz = px - t[2, 0], py - t[2, 1], pz - t[2, 2]
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    if d6 >= 0.0 and d5 <= d6:
+        return cpx * cpx + cpy * cpy + cpz * cpz
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        qx, qy, qz = ax + w * acx, ay + w * acy, az + w * acz
+        return (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        bx, by, bz = t[1, 0], t[1, 1], t[1, 2]
+        qx = bx + w * (t[2, 0] - bx)
+        qy = by + w * (t[2, 1] - by)
+        qz = bz + w * (t[2, 2] - bz)
+        return (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2
+    denom = 1.0 / (va + vb + vc)
+    v = vb * denom
+    w = vc * denom
+    qx = ax + abx * v + acx * w
+    qy = ay + aby * v + acy * w
+    qz = az + abz * v + acz * w
+    return (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2
+
+
+@njit(cache=True, nogil=True)
+def _nearest_distance(points, tri, near):  # pragma: no cover
+    """Smallest distance from each point to its candidate triangles."""
+    out = np.empty(points.shape[0])
+    for i in range(points.shape[0]):
+        best = np.inf
+        for j in range(near.shape[1]):
+            d = _triangle_distance2(points[i, 0], points[i, 1], points[i, 2], tri[near[i, j]])
+            if d < best:
+                best = d
+        out[i] = np.sqrt(best)
+    return out
