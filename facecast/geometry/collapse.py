@@ -37,7 +37,8 @@ from numba import njit
 from facecast.errors import FacecastError
 from facecast.geometry.quadrics import border_quadrics, edge_use, face_quadrics
 
-__all__ = ["LENGTH_WEIGHT", "Collapses", "collapse_mesh", "faces_at", "representatives"]
+__all__ = ["LENGTH_WEIGHT", "Collapses", "collapse_mesh", "faces_at", "reference_normals",
+           "representatives"]
 
 #: Weight of the squared-edge-length term against the quadric error, per squared face size
 #: unit (relative to the mesh's bounding box diagonal): ties among flat collapses go to the
@@ -96,10 +97,32 @@ def faces_at(record: Collapses, steps: int) -> tuple[np.ndarray, np.ndarray]:
     return f[rows], rows
 
 
+def reference_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit area-weighted vertex normals (n, 3), summed over vertices at the same place (the
+    two lips of a closed slit share one): the sides no collapse may turn a triangle from."""
+    v = vertices[faces]
+    fn = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    normals = np.zeros_like(vertices)
+    for k in range(3):
+        normals += np.stack([np.bincount(faces[:, k], fn[:, j], len(vertices))
+                             for j in range(3)], axis=1)
+    order = np.lexsort(vertices.T[::-1])
+    p = vertices[order]
+    start = np.r_[True, np.any(p[1:] != p[:-1], axis=1)]
+    group = np.cumsum(start) - 1
+    summed = np.zeros((group[-1] + 1 if len(group) else 0, 3))
+    np.add.at(summed, group, normals[order])
+    normals[order] = summed[group]
+    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+
+
 def collapse_mesh(vertices: np.ndarray, faces: np.ndarray, target: int,
                   pinned: np.ndarray | None = None, resist: np.ndarray | None = None,
-                  length_weight: float = LENGTH_WEIGHT) -> Collapses:
-    """Collapse a mesh down to about ``target`` triangles (or as far as the rules allow)."""
+                  length_weight: float = LENGTH_WEIGHT,
+                  normals: np.ndarray | None = None) -> Collapses:
+    """Collapse a mesh down to about ``target`` triangles (or as far as the rules allow);
+    ``normals``: the sides triangles must keep facing (``reference_normals`` of the mesh by
+    default; pass the original's when this mesh is already a simplified one)."""
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
     n = len(vertices)
@@ -118,12 +141,11 @@ def collapse_mesh(vertices: np.ndarray, faces: np.ndarray, target: int,
     pin[edges[count > 2].ravel()] = True  # non-manifold edges stay as they are
     size = float(np.linalg.norm(np.ptp(vertices, axis=0))) or 1.0
     quadrics = face_quadrics(vertices, faces) + border_quadrics(vertices, faces)
-    v = vertices[faces]
-    fn = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-    normals = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(normals, faces[:, k], fn)
-    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    if normals is None:
+        normals = reference_normals(vertices, faces)
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    if normals.shape != (n, 3):
+        raise FacecastError("collapse: one reference normal per vertex is needed")
     removed, kept, left = _collapse_loop(
         vertices, faces, quadrics, border, pin, weight, normals, int(target),
         float(length_weight), _AREA_EPS * size ** 4, _MAX_DEGREE)

@@ -5,7 +5,9 @@ nearest triangle of the other.
     mean, worst = surface_distance(level_v, level_f, full_v, full_f)   # one way, a -> b
 
 The nearest triangle of a point is searched among the ``CANDIDATES`` triangles whose
-centroids are nearest to it (a k-d tree), and its distance is the exact point-to-triangle one.
+centroids are nearest to it (a k-d tree); where a triangle further off could still be nearer
+(its centroid's distance less its radius below the best found), every triangle in reach is
+tried. Distances are the exact point-to-triangle ones.
 """
 
 from __future__ import annotations
@@ -50,10 +52,23 @@ def point_to_surface(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray
     if not len(faces):
         return np.full(len(points), np.inf)
     tri = np.ascontiguousarray(vertices[faces], dtype=np.float64)
+    centroids = tri.mean(axis=1)
+    radius = float(np.linalg.norm(tri - centroids[:, None, :], axis=2).max())
     k = min(candidates, len(faces))
-    _, near = cKDTree(tri.mean(axis=1)).query(points, k=k)
+    tree = cKDTree(centroids)
+    reach, near = tree.query(points, k=k)
     near = np.ascontiguousarray(np.asarray(near, dtype=np.int64).reshape(len(points), k))
-    return _nearest_distance(points, tri, near)
+    out = _nearest_distance(points, tri, near)
+    if k < len(faces):
+        # not proven nearest: a triangle whose centroid is beyond the k-th may still be nearer
+        open_ = np.flatnonzero(out > np.asarray(reach).reshape(len(points), k)[:, -1] - radius)
+        if len(open_):
+            balls = tree.query_ball_point(points[open_], out[open_] + radius)
+            sizes = np.array([len(b) for b in balls], dtype=np.int64)
+            ptr = np.concatenate([[0], np.cumsum(sizes)])
+            flat = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+            out[open_] = np.minimum(out[open_], _ragged_distance(points[open_], tri, flat, ptr))
+    return out
 
 
 def surface_distance(a_vertices: np.ndarray, a_faces: np.ndarray, b_vertices: np.ndarray,
@@ -131,6 +146,20 @@ def _nearest_distance(points, tri, near):  # pragma: no cover
         best = np.inf
         for j in range(near.shape[1]):
             d = _triangle_distance2(points[i, 0], points[i, 1], points[i, 2], tri[near[i, j]])
+            if d < best:
+                best = d
+        out[i] = np.sqrt(best)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _ragged_distance(points, tri, flat, ptr):  # pragma: no cover
+    """Smallest distance from each point i to the triangles flat[ptr[i]:ptr[i + 1]]."""
+    out = np.empty(points.shape[0])
+    for i in range(points.shape[0]):
+        best = np.inf
+        for j in range(ptr[i], ptr[i + 1]):
+            d = _triangle_distance2(points[i, 0], points[i, 1], points[i, 2], tri[flat[j]])
             if d < best:
                 best = d
         out[i] = np.sqrt(best)

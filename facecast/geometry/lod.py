@@ -32,7 +32,7 @@ from scipy.spatial import cKDTree
 
 from facecast.errors import FacecastError
 from facecast.geometry.clusters import cluster_mesh
-from facecast.geometry.collapse import Collapses, collapse_mesh, faces_at
+from facecast.geometry.collapse import Collapses, collapse_mesh, faces_at, reference_normals
 from facecast.geometry.distance import symmetric_distance
 from facecast.geometry.simplify import budget
 from facecast.model.face_model import (
@@ -130,20 +130,29 @@ def _reordered(mesh: Mesh, order: np.ndarray, faces: np.ndarray) -> Mesh:
                 source=mesh.source)
 
 
-def _collapse_all(face: FaceModel, coarsest: dict[str, int],
-                  weights: dict[str, np.ndarray]) -> dict[str, Collapses]:
+def _collapse_all(face: FaceModel, coarsest: dict[str, int], weights: dict[str, np.ndarray],
+                  normals: dict[str, np.ndarray]) -> dict[str, Collapses]:
     pins = _pinned(face)
     return {name: collapse_mesh(mesh.vertices, mesh.faces, coarsest[name], pins[name],
-                                RESIST * weights[name])
+                                RESIST * weights[name], normals=normals[name])
             for name, mesh in face.meshes.items()}
+
+
+def _normals(face: FaceModel) -> dict[str, np.ndarray]:
+    return {name: reference_normals(m.vertices, m.faces) for name, m in face.meshes.items()}
 
 
 def reduce_face(face: FaceModel, triangles: int) -> FaceModel:
     """The face brought to about ``triangles`` triangles by the same collapses (survivors in
     their original order and place); its tables, feature points, colours and UVs carried."""
+    return _reduce(face, triangles, _normals(face))[0]
+
+
+def _reduce(face: FaceModel, triangles: int, normals: dict[str, np.ndarray]
+            ) -> tuple[FaceModel, dict[str, np.ndarray]]:
     targets = budget(face, int(triangles))
     weights = fat_weights(face) if face.tables else proximity_weights(face)
-    records = _collapse_all(face, targets, weights)
+    records = _collapse_all(face, targets, weights, normals)
     meshes, maps = [], {}
     for name, mesh in face.meshes.items():
         record = records[name]
@@ -157,16 +166,18 @@ def reduce_face(face: FaceModel, triangles: int) -> FaceModel:
         meshes.append(_reordered(mesh, order, maps[name][faces]))
     points = {fp: FeaturePointBinding(b.mesh, int(maps[b.mesh][b.vertex]))
               for fp, b in face.feature_points.items()}
-    return FaceModel(meshes, points, carry_tables(face, maps), visemes=face.visemes,
-                     expressions=face.expressions, name=face.name)
+    out = FaceModel(meshes, points, carry_tables(face, maps), visemes=face.visemes,
+                    expressions=face.expressions, name=face.name)
+    return out, {name: normals[name][maps[name] >= 0] for name in face.meshes}
 
 
 def scalable_face(face: FaceModel, levels: Sequence[int]) -> ScalableFace:
     """The face as a multiresolution face with one level per triangle count in ``levels``
     (total over all meshes, coarse to fine); see the module documentation."""
     levels = _check_levels(levels)
+    normals = _normals(face)  # the input's sides, which no level may turn a triangle from
     if face.n_faces > levels[-1]:
-        face = reduce_face(face, levels[-1])
+        face, normals = _reduce(face, levels[-1], normals)
     if not face.tables:
         from facecast.animation.fat import build_fat
 
@@ -174,7 +185,7 @@ def scalable_face(face: FaceModel, levels: Sequence[int]) -> ScalableFace:
     # the finest level is the face itself; the coarser ones take their share of it
     targets = [budget(face, t) for t in levels[:-1]]
     targets.append({name: mesh.n_faces for name, mesh in face.meshes.items()})
-    records = _collapse_all(face, targets[0], fat_weights(face))
+    records = _collapse_all(face, targets[0], fat_weights(face), normals)
     first: dict[str, list[int]] = {name: [] for name in face.meshes}
     for b in face.feature_points.values():
         first[b.mesh].append(b.vertex)

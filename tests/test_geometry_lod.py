@@ -1,0 +1,335 @@
+"""facecast.geometry.lod.scalable_face: a multiresolution face (chapter 12.4.2) built from the
+default face and from a face facecast did not make (tests/foreign_face.py, at two sizes).
+
+Checked against the chapter's rules, on every level: every feature point is on a vertex of the
+level at its exact place; each level is manifold where the input was (no edge used by more
+than two triangles), with no triangle turned against the surface; the triangle counts are
+those asked; the clusters give each level as a vertex prefix and a few face blocks; colours
+and texture coordinates follow their vertices; and the FAT extracted for a level by prefix
+selection deforms the level like a FAT built directly on it (the standard's test motions:
+open jaw, stretch the lip corners, raise the brows, close the eyelids)."""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import trimesh
+from scipy.sparse.csgraph import connected_components
+
+import tests.foreign_face as ff
+from facecast.animation.engine import Deformer
+from facecast.animation.fat import build_fat
+from facecast.errors import FacecastError
+from facecast.geometry.distance import point_to_surface, sample_surface
+from facecast.geometry.lod import scalable_face
+from facecast.model.default_face import default_face
+from facecast.model.face_model import FaceModel, FeaturePointBinding, Mesh
+
+#: The standard's test motions (FAP number: value in FAPU), each a separate pose.
+TEST_POSES = {
+    "open_jaw": {3: 800.0},
+    "stretch_corners": {6: 300.0, 7: 300.0},
+    "raise_brows": {31: 200.0, 32: 200.0, 33: 200.0, 34: 200.0, 35: 200.0, 36: 200.0},
+    "close_eyelids": {19: 1024.0, 20: 1024.0},
+}
+#: Allowed mean vertex error (over the level's vertices) of the extracted FAT against the
+#: direct one, as a share of the pose's largest vertex motion.
+FAT_TOLERANCE = 0.02
+#: Allowed shortfall or excess of a level's triangles against the count asked.
+COUNT_TOLERANCE = 0.03
+
+
+@contextmanager
+def _foreign_grid(rings: int, columns: int, mouth_half_columns: int):
+    saved = ff.RINGS, ff.COLUMNS, ff.MOUTH_HALF_COLUMNS
+    ff.RINGS, ff.COLUMNS, ff.MOUTH_HALF_COLUMNS = rings, columns, mouth_half_columns
+    try:
+        yield
+    finally:
+        ff.RINGS, ff.COLUMNS, ff.MOUTH_HALF_COLUMNS = saved
+
+
+def _foreign_model(rings: int, columns: int, mouth_half_columns: int) -> FaceModel:
+    with _foreign_grid(rings, columns, mouth_half_columns):
+        foreign = ff.build_foreign_face()
+    meshes = [Mesh("skin", foreign.skin_vertices, foreign.skin_faces)]
+    meshes += [Mesh(name, v, f) for name, (v, f) in foreign.eyes.items()]
+    points = {fp: FeaturePointBinding(mesh, vertex) for fp, (mesh, vertex)
+              in foreign.points.items()}
+    return FaceModel(meshes, points, name="foreign")
+
+
+def _coloured_default(triangles: int) -> FaceModel:
+    """The default face with colours and UVs made from each vertex's place (so a vertex's
+    colour tells where it was)."""
+    face = default_face(triangles)
+    lo, hi = face.bounds
+    meshes = []
+    for mesh in face.meshes.values():
+        rel = (mesh.vertices - lo) / (hi - lo)
+        meshes.append(Mesh(mesh.name, mesh.vertices, mesh.faces, colors=rel,
+                           uv=rel[:, :2] * 2.0 - 0.5))
+    return FaceModel(meshes, face.feature_points, face.tables, name=face.name)
+
+
+CASES = {
+    # name: (input face builder, levels)
+    "default": (lambda: _coloured_default(12_000), (1200, 4000, 10_000)),
+    "foreign": (lambda: _foreign_model(ff.RINGS, ff.COLUMNS, ff.MOUTH_HALF_COLUMNS),
+                (1000, 3000)),
+    "foreign_fine": (lambda: _foreign_model(95, 176, 8), (1500, 6000)),
+}
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def case(request):
+    make, levels = CASES[request.param]
+    face = make()
+    return request.param, face, levels, scalable_face(face, levels)
+
+
+def _edge_counts(faces: np.ndarray) -> np.ndarray:
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    return np.unique(e, axis=0, return_counts=True)[1]
+
+
+def test_triangle_counts_are_those_asked(case):
+    _, face, levels, sf = case
+    assert sf.n_levels == len(levels)
+    finest = min(levels[-1], face.n_faces)
+    for level, asked in enumerate(levels[:-1]):
+        got = sf.n_triangles(level)
+        assert abs(got - asked) <= COUNT_TOLERANCE * asked, (level, got, asked)
+    assert abs(sf.face.n_faces - finest) <= COUNT_TOLERANCE * finest
+    counts = [sf.n_triangles(level) for level in range(sf.n_levels)]
+    assert counts == sorted(counts) and len(set(counts)) == len(counts)
+
+
+def test_feature_points_survive_at_their_places(case):
+    _, face, _, sf = case
+    assert set(sf.face.feature_points) == set(face.feature_points)
+    for level in range(sf.n_levels):
+        lf = sf.level(level)
+        for fp, b in face.feature_points.items():
+            got = lf.feature_points[fp]
+            assert got.mesh == b.mesh
+            assert np.array_equal(lf.meshes[b.mesh].vertices[got.vertex],
+                                  face.meshes[b.mesh].vertices[b.vertex]), (level, fp)
+            used_before = np.isin(b.vertex, face.meshes[b.mesh].faces)
+            assert np.isin(got.vertex, lf.meshes[b.mesh].faces) == used_before, (level, fp)
+        # feature points on distinct vertices stay distinct (the two lips of the slit)
+        assert len({(p.mesh, p.vertex) for p in lf.feature_points.values()}) == len(
+            {(p.mesh, p.vertex) for p in face.feature_points.values()})
+
+
+def test_levels_are_manifold_and_unflipped(case):
+    _, face, _, sf = case
+    for level in range(sf.n_levels):
+        lf = sf.level(level)
+        for name, mesh in lf.meshes.items():
+            if _edge_counts(face.meshes[name].faces).max() <= 2:
+                assert _edge_counts(mesh.faces).max() <= 2, (level, name)
+            # no triangle twice, none degenerate
+            key = np.sort(mesh.faces, axis=1)
+            assert len(np.unique(key, axis=0)) == len(key)
+            assert (key[:, 0] != key[:, 1]).all() and (key[:, 1] != key[:, 2]).all()
+            # each new triangle faces the side of the input surface at its corners (some
+            # input triangles, inside the mouth slit, do not: those are left as they are)
+            normals = _input_normals(face.meshes[name], mesh.vertices)
+            v = mesh.vertices[mesh.faces]
+            n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+            side = np.einsum("ij,ij->i", n, normals[mesh.faces].sum(axis=1))
+            new = ~_is_input_triangle(face.meshes[name], mesh.vertices, mesh.faces)
+            assert (side[new] > 0).all(), (level, name, int((side[new] <= 0).sum()))
+
+
+def _places(original: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """For each vertex, the number of its place among the input's distinct places (a level
+    keeps its vertices where they were)."""
+    places, inverse = np.unique(np.concatenate([original, vertices]), axis=0,
+                                return_inverse=True)
+    inverse = inverse.ravel()
+    assert len(places) == len(np.unique(original, axis=0))  # no new place
+    return inverse[:len(original)], inverse[len(original):], len(places)
+
+
+def _input_normals(original: Mesh, vertices: np.ndarray) -> np.ndarray:
+    """The input mesh's unit vertex normal at each of the given vertices (the area-weighted
+    normals of coincident input vertices, the two lips of a slit, are summed)."""
+    at_input, at_level, n_places = _places(original.vertices, vertices)
+    v = original.vertices[original.faces]
+    area_normals = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    summed = np.zeros((n_places, 3))
+    for k in range(3):
+        np.add.at(summed, at_input[original.faces[:, k]], area_normals)
+    summed /= np.maximum(np.linalg.norm(summed, axis=1, keepdims=True), 1e-300)
+    return summed[at_level]
+
+
+def _is_input_triangle(original: Mesh, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Whether each triangle joins the places of one of the input's triangles."""
+    at_input, at_level, n_places = _places(original.vertices, vertices)
+
+    def keys(t):
+        t = np.sort(t, axis=1)
+        return (t[:, 0] * n_places + t[:, 1]) * n_places + t[:, 2]
+    return np.isin(keys(at_level[faces]), keys(at_input[original.faces]))
+
+
+def test_borders_stay_borders(case):
+    """Mesh borders (eye holes, mouth slit) keep their outline: every border edge of a level
+    joins two vertices that were on a border of the finest level, and an outline never closes
+    (each level has as many separate border loops as the finest)."""
+    _, _, _, sf = case
+    for name, mesh in sf.face.meshes.items():
+        full = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+        border = np.zeros(mesh.n_vertices, dtype=bool)
+        border[full.edges[trimesh.grouping.group_rows(full.edges_sorted, require_count=1)]
+               .ravel()] = True
+        n_loops = _border_loops(mesh.faces)
+        for level in range(sf.n_levels):
+            faces = sf.levels[name].level_faces(level)
+            t = trimesh.Trimesh(mesh.vertices, faces, process=False)
+            edges = t.edges[trimesh.grouping.group_rows(t.edges_sorted, require_count=1)]
+            assert border[edges].all(), (name, level)
+            assert _border_loops(faces) == n_loops, (name, level)
+
+
+def _border_loops(faces: np.ndarray) -> int:
+    """Number of connected chains of border edges."""
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    u, c = np.unique(e, axis=0, return_counts=True)
+    edges = u[c == 1]
+    if not len(edges):
+        return 0
+    nodes, inv = np.unique(edges, return_inverse=True)
+    inv = inv.reshape(-1, 2)
+    graph = sp.coo_matrix((np.ones(len(inv)), (inv[:, 0], inv[:, 1])),
+                          shape=(len(nodes), len(nodes)))
+    return int(connected_components(graph, directed=False)[0])
+
+
+def test_levels_are_prefixes_and_few_blocks(case):
+    _, _, _, sf = case
+    for name, lv in sf.levels.items():
+        for level in range(sf.n_levels):
+            assert len(lv.blocks[level]) <= 3 * level + 1, (name, level)
+        assert len(lv.blocks[0]) == 1 and lv.blocks[0][0, 0] == 0  # the coarsest: a prefix
+        # every row of the shared list is used by some level, none twice within one level
+        used = np.concatenate([lv.level_rows(level) for level in range(sf.n_levels)])
+        assert set(used.tolist()) == set(range(len(lv.faces)))
+        for level in range(sf.n_levels):
+            rows = lv.level_rows(level)
+            assert len(np.unique(rows)) == len(rows)
+        # feature points lead the vertex order
+        fps = sorted({b.vertex for b in sf.face.feature_points.values() if b.mesh == name})
+        assert fps == list(range(len(fps)))
+
+
+def test_finest_level_is_the_face(case):
+    _, _, _, sf = case
+    top = sf.level(sf.n_levels - 1)
+    for name, mesh in sf.face.meshes.items():
+        assert top.meshes[name].equals(mesh)
+    assert top.feature_points == sf.face.feature_points
+    assert len(top.tables) == len(sf.face.tables)
+    for a, b in zip(top.tables, sf.face.tables, strict=True):
+        assert a.fap == b.fap and len(a.meshes) == len(b.meshes)
+        for x, y in zip(a.meshes, b.meshes, strict=True):
+            assert np.array_equal(x.coord_index, y.coord_index)
+            assert np.array_equal(x.displacements, y.displacements)
+    assert sf.errors[-1] == 0
+
+
+def test_colours_and_uvs_follow_their_vertices(case):
+    name, face, _, sf = case
+    if name != "default":
+        pytest.skip("only the default case carries colours")
+    lo, hi = face.bounds
+    for mesh in sf.face.meshes.values():
+        want = (mesh.vertices - lo) / (hi - lo)
+        assert np.allclose(mesh.colors, want, atol=1e-12)
+        assert np.allclose(mesh.uv, want[:, :2] * 2.0 - 0.5, atol=1e-12)
+    coarse = sf.level(0)
+    for mesh in coarse.meshes.values():
+        assert np.allclose(mesh.colors, (mesh.vertices - lo) / (hi - lo), atol=1e-12)
+
+
+def test_errors_grow_toward_the_coarse_levels(case):
+    """errors[l] is the mean distance between level and finest surface over the face's size;
+    the distances are checked here against a brute-force search over every triangle."""
+    _, _, _, sf = case
+    assert np.all(np.diff(sf.errors) < 0) and sf.errors[0] < 0.02
+    size = float(np.linalg.norm(np.ptp(sf.face.bounds, axis=0)))
+    full = trimesh.util.concatenate([trimesh.Trimesh(m.vertices, m.faces, process=False)
+                                     for m in sf.face.meshes.values()])
+    coarse = sf.level(0)
+    level = trimesh.util.concatenate([trimesh.Trimesh(m.vertices, m.faces, process=False)
+                                      for m in coarse.meshes.values()])
+    points = sample_surface(np.asarray(full.vertices), np.asarray(full.faces), 300, seed=3)
+    exact = _brute_force_distance(points, np.asarray(level.vertices)[level.faces])
+    ours = point_to_surface(points, np.asarray(level.vertices), np.asarray(level.faces))
+    bad = ~np.isclose(ours, exact, rtol=1e-6, atol=1e-9 * size)
+    assert not bad.any(), (ours[bad], exact[bad])
+    assert exact.mean() / size < 2.5 * sf.errors[0]
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    t = np.clip(np.einsum("...j,...j->...", p - a, ab)
+                / np.maximum(np.einsum("...j,...j->...", ab, ab), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
+
+
+def _brute_force_distance(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Distance from each point to every triangle: to the plane where the foot falls inside
+    (barycentric test), else to the nearest edge; the smallest."""
+    p = points[:, None, :]
+    a, b, c = tri[None, :, 0], tri[None, :, 1], tri[None, :, 2]
+    n = np.cross(b - a, c - a)
+    n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
+    h = np.einsum("...j,...j->...", p - a, n)
+    foot = p - h[..., None] * n
+    inside = np.ones(h.shape, dtype=bool)
+    for x, y in ((a, b), (b, c), (c, a)):
+        inside &= np.einsum("...j,...j->...", np.cross(y - x, foot - x), n) >= 0
+    edges = np.minimum.reduce([_segment_distance(p, a, b), _segment_distance(p, b, c),
+                               _segment_distance(p, c, a)])
+    return np.where(inside, np.abs(h), edges).min(axis=1)
+
+
+def _pose(number_values: dict[int, float]) -> np.ndarray:
+    v = np.zeros(68)
+    for number, value in number_values.items():
+        v[number - 1] = value
+    return v
+
+
+def test_extracted_fat_deforms_like_a_direct_one(case):
+    name, _, _, sf = case
+    if name == "foreign_fine":
+        pytest.skip("the FAT comparison runs on the default face and the smaller foreign face")
+    for level in range(sf.n_levels - 1):
+        extracted = sf.level(level)
+        bare = FaceModel(extracted.meshes.values(), extracted.feature_points,
+                         name=extracted.name)
+        direct = build_fat(bare)[0]
+        a, b = Deformer(extracted), Deformer(direct)
+        rest = a.deform(np.zeros(68))
+        for pose, faps in TEST_POSES.items():
+            values = _pose(faps)
+            pa, pb = a.deform(values), b.deform(values)
+            motion = np.linalg.norm(pb - rest, axis=1)
+            err = np.linalg.norm(pa - pb, axis=1).mean()
+            assert motion.max() > 0, pose
+            assert err < FAT_TOLERANCE * motion.max(), (level, pose, err / motion.max())
+
+
+def test_bad_levels_are_refused():
+    face = _foreign_model(ff.RINGS, ff.COLUMNS, ff.MOUTH_HALF_COLUMNS)
+    for levels in ([], [0, 100], [2000, 1000], [1000, 1000], [1.5]):
+        with pytest.raises(FacecastError, match="level"):
+            scalable_face(face, levels)
