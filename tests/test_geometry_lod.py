@@ -271,9 +271,12 @@ def test_errors_grow_toward_the_coarse_levels(case):
                                       for m in coarse.meshes.values()])
     points = sample_surface(np.asarray(full.vertices), np.asarray(full.faces), 300, seed=3)
     exact = _brute_force_distance(points, np.asarray(level.vertices)[level.faces])
-    ours = point_to_surface(points, np.asarray(level.vertices), np.asarray(level.faces))
-    bad = ~np.isclose(ours, exact, rtol=1e-6, atol=1e-9 * size)
-    assert not bad.any(), (ours[bad], exact[bad])
+    lv, lf = np.asarray(level.vertices), np.asarray(level.faces)
+    proven = point_to_surface(points, lv, lf, exact=True)
+    bad = ~np.isclose(proven, exact, rtol=1e-6, atol=1e-9 * size)
+    assert not bad.any(), (proven[bad], exact[bad])
+    fast = point_to_surface(points, lv, lf)  # never shorter, and its mean within 5 %
+    assert (fast >= proven - 1e-12).all() and fast.mean() <= 1.05 * proven.mean()
     assert exact.mean() / size < 2.5 * sf.errors[0]
 
 

@@ -4,10 +4,12 @@ nearest triangle of the other.
     d = point_to_surface(points, vertices, faces)
     mean, worst = surface_distance(level_v, level_f, full_v, full_f)   # one way, a -> b
 
-The nearest triangle of a point is searched among the ``CANDIDATES`` triangles whose
-centroids are nearest to it (a k-d tree); where a triangle further off could still be nearer
-(its centroid's distance less its radius below the best found), every triangle in reach is
-tried. Distances are the exact point-to-triangle ones.
+The nearest triangle of a point is searched among the triangles of its ``CANDIDATES``
+nearest proxy points (a k-d tree over a barycentric grid on every triangle, as fine as the
+median triangle): fast, and now and then a little long where a large triangle is nearest.
+With ``exact``, wherever a triangle further off could still be nearer (the k-th proxy's
+distance less the grid's radius is below the best found), every triangle in reach is tried
+too, so the result is the distance to the nearest triangle (slower: for the benchmarks).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from scipy.spatial import cKDTree
 __all__ = ["CANDIDATES", "SAMPLES", "point_to_surface", "sample_surface", "surface_distance",
            "symmetric_distance"]
 
-#: Triangles (by nearest centroid) among which each point's nearest one is searched.
+#: Nearest proxy points whose triangles are tried first for each point.
 CANDIDATES = 16
 #: Points sampled on a surface when two surfaces are compared (besides its vertices).
 SAMPLES = 20_000
@@ -45,48 +47,76 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int = SAMPLES
     return t[:, 0] + r1[:, None] * (t[:, 1] - t[:, 0]) + r2[:, None] * (t[:, 2] - t[:, 0])
 
 
+def _proxies(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Points standing for the triangles in the search tree: a barycentric grid on each, fine
+    enough that every point of a triangle lies within ``radius`` of one of its own."""
+    edges = np.linalg.norm(tri - tri[:, [1, 2, 0]], axis=2)
+    longest = edges.max(axis=1)
+    spacing = max(float(np.median(longest)), 1e-300)
+    steps = np.maximum(1, np.ceil(longest / spacing)).astype(np.int64)
+    points, owners = [], []
+    for n in np.unique(steps):
+        rows = np.flatnonzero(steps == n)
+        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+        keep = i + j <= n
+        u, v = i[keep] / n, j[keep] / n
+        t = tri[rows]
+        grid = (t[:, None, 0] + u[None, :, None] * (t[:, None, 1] - t[:, None, 0])
+                + v[None, :, None] * (t[:, None, 2] - t[:, None, 0]))
+        points.append(grid.reshape(-1, 3))
+        owners.append(np.repeat(rows, len(u)))
+    radius = float((longest / steps).max())
+    return np.concatenate(points), np.concatenate(owners).astype(np.int64), radius
+
+
 def point_to_surface(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
-                     candidates: int = CANDIDATES) -> np.ndarray:
-    """Distance (k,) from each point to the nearest triangle of a surface."""
+                     candidates: int = CANDIDATES, exact: bool = False) -> np.ndarray:
+    """Distance (k,) from each point to the nearest triangle of a surface (of its nearest
+    proxies' triangles; with ``exact``, proven nearest)."""
     points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
     if not len(faces):
         return np.full(len(points), np.inf)
     tri = np.ascontiguousarray(vertices[faces], dtype=np.float64)
-    centroids = tri.mean(axis=1)
-    radius = float(np.linalg.norm(tri - centroids[:, None, :], axis=2).max())
-    k = min(candidates, len(faces))
-    tree = cKDTree(centroids)
+    proxies, owners, radius = _proxies(tri)
+    k = min(candidates, len(proxies))
+    tree = cKDTree(proxies)
     reach, near = tree.query(points, k=k)
-    near = np.ascontiguousarray(np.asarray(near, dtype=np.int64).reshape(len(points), k))
+    reach = np.asarray(reach).reshape(len(points), k)
+    near = np.ascontiguousarray(owners[np.asarray(near, dtype=np.int64).reshape(len(points),
+                                                                                 k)])
     out = _nearest_distance(points, tri, near)
-    if k < len(faces):
-        # not proven nearest: a triangle whose centroid is beyond the k-th may still be nearer
-        open_ = np.flatnonzero(out > np.asarray(reach).reshape(len(points), k)[:, -1] - radius)
+    if exact and k < len(proxies):
+        # not proven nearest: a triangle whose proxies are all beyond the k-th nearest one
+        # may still be nearer, by at most the proxies' radius
+        open_ = np.flatnonzero(out > reach[:, -1] - radius)
         if len(open_):
             balls = tree.query_ball_point(points[open_], out[open_] + radius)
-            sizes = np.array([len(b) for b in balls], dtype=np.int64)
+            sizes = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(balls))
             ptr = np.concatenate([[0], np.cumsum(sizes)])
-            flat = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+            flat = owners[np.fromiter((i for b in balls for i in b), dtype=np.int64,
+                                      count=int(ptr[-1]))]
             out[open_] = np.minimum(out[open_], _ragged_distance(points[open_], tri, flat, ptr))
     return out
 
 
 def surface_distance(a_vertices: np.ndarray, a_faces: np.ndarray, b_vertices: np.ndarray,
-                     b_faces: np.ndarray, count: int = SAMPLES) -> tuple[float, float]:
+                     b_faces: np.ndarray, count: int = SAMPLES,
+                     exact: bool = False) -> tuple[float, float]:
     """Mean and largest distance from surface a (its vertices and points sampled on it) to
     surface b."""
     used = np.unique(a_faces)
     points = np.concatenate([a_vertices[used], sample_surface(a_vertices, a_faces, count)])
-    d = point_to_surface(points, b_vertices, b_faces)
+    d = point_to_surface(points, b_vertices, b_faces, exact=exact)
     return float(d.mean()), float(d.max())
 
 
 def symmetric_distance(a_vertices: np.ndarray, a_faces: np.ndarray, b_vertices: np.ndarray,
-                       b_faces: np.ndarray, count: int = SAMPLES) -> tuple[float, float]:
+                       b_faces: np.ndarray, count: int = SAMPLES,
+                       exact: bool = False) -> tuple[float, float]:
     """Mean and Hausdorff distance between two surfaces: the larger of the two one-way
     means, and the largest distance either way."""
-    ma, ha = surface_distance(a_vertices, a_faces, b_vertices, b_faces, count)
-    mb, hb = surface_distance(b_vertices, b_faces, a_vertices, a_faces, count)
+    ma, ha = surface_distance(a_vertices, a_faces, b_vertices, b_faces, count, exact)
+    mb, hb = surface_distance(b_vertices, b_faces, a_vertices, a_faces, count, exact)
     return max(ma, mb), max(ha, hb)
 
 
