@@ -336,3 +336,27 @@ def test_bad_levels_are_refused():
     for levels in ([], [0, 100], [2000, 1000], [1000, 1000], [1.5]):
         with pytest.raises(FacecastError, match="level"):
             scalable_face(face, levels)
+
+
+def test_compiled_quadrics_match_the_plane_sums():
+    """mesh_quadrics (one compiled pass) equals the numpy sums of the face planes and the
+    border constraint planes, and finds the border vertices edge use counts give."""
+    from facecast.geometry.quadrics import (
+        border_quadrics,
+        edge_use,
+        face_quadrics,
+        mesh_quadrics,
+        quadric_error,
+    )
+
+    face = _foreign_model(ff.RINGS, ff.COLUMNS, ff.MOUTH_HALF_COLUMNS)
+    skin = face.meshes["skin"]
+    q, border, crowded = mesh_quadrics(skin.vertices, skin.faces)
+    want = face_quadrics(skin.vertices, skin.faces) + border_quadrics(skin.vertices, skin.faces)
+    assert np.allclose(q, want, rtol=1e-9, atol=1e-18)
+    edges, count = edge_use(skin.faces)
+    assert set(np.flatnonzero(border)) == set(edges[count == 1].ravel().tolist())
+    assert not crowded.any()
+    # a vertex lies on its own triangles' planes: the face part of its error is zero there
+    assert np.allclose(quadric_error(face_quadrics(skin.vertices, skin.faces), skin.vertices),
+                       0, atol=1e-15)

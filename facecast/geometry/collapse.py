@@ -35,7 +35,7 @@ import numpy as np
 from numba import njit
 
 from facecast.errors import FacecastError
-from facecast.geometry.quadrics import border_quadrics, edge_use, face_quadrics
+from facecast.geometry.quadrics import mesh_quadrics
 
 __all__ = ["LENGTH_WEIGHT", "Collapses", "collapse_mesh", "faces_at", "reference_normals",
            "representatives"]
@@ -135,12 +135,9 @@ def collapse_mesh(vertices: np.ndarray, faces: np.ndarray, target: int,
     if len(faces) <= target or n == 0:
         empty = np.zeros(0, np.int64)
         return Collapses(n, faces, empty, empty, empty)
-    edges, count = edge_use(faces)
-    border = np.zeros(n, dtype=np.bool_)
-    border[edges[count == 1].ravel()] = True
-    pin[edges[count > 2].ravel()] = True  # non-manifold edges stay as they are
+    quadrics, border, crowded = mesh_quadrics(vertices, faces)
+    pin |= crowded  # non-manifold edges stay as they are
     size = float(np.linalg.norm(np.ptp(vertices, axis=0))) or 1.0
-    quadrics = face_quadrics(vertices, faces) + border_quadrics(vertices, faces)
     if normals is None:
         normals = reference_normals(vertices, faces)
     normals = np.ascontiguousarray(normals, dtype=np.float64)

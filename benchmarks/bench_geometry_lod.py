@@ -1,0 +1,186 @@
+"""Prints the multiresolution face's figures (issue 14) on the default face at 100,000
+triangles.
+
+Targets: simplification from 100k to 1k triangles in at most 0.3 s; geometric error per level
+(mean and Hausdorff distance to the input surface, over the face's size) at most 1.2 times
+pymeshlab's quadric decimation at the same triangle count per mesh, with the feature points
+kept where it loses them. Printed, in one run:
+
+* the collapse time from 100k to 1k (every mesh on its budget, feature points pinned), wall
+  and CPU time, best of a few runs, and the stages of ``scalable_face`` (reduce, FAT, collapse,
+  clusters, errors) for levels 1000, 5000, 20000;
+* per level: ours against pymeshlab (quadric edge collapse, its boundary and topology kept;
+  with optimal placement, and "in place": optimalplacement=False, the survivors keep their
+  places as ours must for the vertex prefix) and fast-simplification (the library
+  ``svg --triangles`` uses): mean and Hausdorff distance, feature points still on a vertex at
+  their place, input vertices still in their place;
+* ``ScalableFace.level`` time for each level (the prefix selection of meshes and FAT).
+
+pymeshlab is in the optional extra ``bench`` (``pip install -e ".[bench]"``); without it the
+pymeshlab columns say so. Run: python benchmarks/bench_geometry_lod.py [--triangles 100000]
+(numba compiles its kernels on the first run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from timing import best_of
+
+from facecast.geometry.collapse import collapse_mesh
+from facecast.geometry.distance import symmetric_distance
+from facecast.geometry.lod import RESIST, proximity_weights, reduce_face, scalable_face
+from facecast.geometry.simplify import budget
+from facecast.model.default_face import default_face
+from facecast.model.face_model import FaceModel
+
+TARGET_SECONDS = 0.3
+TARGET_RATIO = 1.2
+LEVELS = (1000, 5000, 20_000)
+
+
+def _collapse_to(face: FaceModel, triangles: int) -> None:
+    targets = budget(face, triangles)
+    weights = proximity_weights(face)
+    for name, mesh in face.meshes.items():
+        pins = np.zeros(mesh.n_vertices, dtype=bool)
+        pins[[b.vertex for b in face.feature_points.values() if b.mesh == name]] = True
+        collapse_mesh(mesh.vertices, mesh.faces, targets[name], pins, RESIST * weights[name])
+
+
+def _cpu(fn) -> float:
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
+
+
+def _soup(meshes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    vertices, faces, start = [], [], 0
+    for v, f in meshes:
+        vertices.append(v)
+        faces.append(f + start)
+        start += len(v)
+    return np.concatenate(vertices), np.concatenate(faces)
+
+
+def _pymeshlab(face: FaceModel, triangles: int, optimal: bool = True):
+    try:
+        import pymeshlab
+    except ImportError:
+        return None
+    out = []
+    for name, mesh in face.meshes.items():
+        target = budget(face, triangles)[name]
+        ms = pymeshlab.MeshSet()
+        ms.add_mesh(pymeshlab.Mesh(vertex_matrix=mesh.vertices, face_matrix=mesh.faces))
+        if target < mesh.n_faces:
+            ms.meshing_decimation_quadric_edge_collapse(
+                targetfacenum=int(target), preserveboundary=True, preservetopology=True,
+                optimalplacement=optimal)
+        m = ms.current_mesh()
+        out.append((name, np.asarray(m.vertex_matrix(), float), np.asarray(m.face_matrix())))
+    return out
+
+
+def _fast_simplification(face: FaceModel, triangles: int):
+    import fast_simplification
+
+    out = []
+    for name, mesh in face.meshes.items():
+        target = budget(face, triangles)[name]
+        if target >= mesh.n_faces:
+            out.append((name, mesh.vertices, mesh.faces))
+            continue
+        v, f = fast_simplification.simplify(mesh.vertices, mesh.faces,
+                                            target_reduction=1 - target / mesh.n_faces)
+        out.append((name, np.asarray(v, float), np.asarray(f)))
+    return out
+
+
+def _kept_points(face: FaceModel, meshes) -> tuple[int, float]:
+    """Feature points still on a vertex at their exact place, and the share of the output's
+    vertices that are input vertices in place."""
+    by_name = {name: v for name, v, _ in meshes}
+    kept = 0
+    for b in face.feature_points.values():
+        p = face.meshes[b.mesh].vertices[b.vertex]
+        if np.any(np.all(by_name[b.mesh] == p, axis=1)):
+            kept += 1
+    in_place = total = 0
+    for name, v, _ in meshes:
+        orig = {tuple(x) for x in face.meshes[name].vertices.tolist()}
+        in_place += sum(tuple(x) in orig for x in v.tolist())
+        total += len(v)
+    return kept, in_place / max(total, 1)
+
+
+def _row(label: str, face: FaceModel, meshes, ref, size: float) -> tuple[float, float]:
+    v, f = _soup([(mv, mf) for _, mv, mf in meshes])
+    mean, hausdorff = symmetric_distance(v, f, *ref, exact=True)
+    kept, in_place = _kept_points(face, meshes)
+    print(f"  {label:<22} {len(f):>7} {mean / size:>11.5f} {hausdorff / size:>11.5f} "
+          f"{kept:>4}/{len(face.feature_points)} {100 * in_place:>8.1f} %")
+    return mean / size, hausdorff / size
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--triangles", type=int, default=100_000)
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    face = default_face(args.triangles)
+    print(f"default face: {face.n_faces} triangles, {face.n_vertices} vertices, "
+          f"{len(face.meshes)} meshes, {len(face.feature_points)} feature points")
+
+    _collapse_to(face, 1000)  # compile
+    wall = best_of(lambda: _collapse_to(face, 1000), args.repeat)
+    cpu = min(_cpu(lambda: _collapse_to(face, 1000)) for _ in range(args.repeat))
+    verdict = "meets" if wall <= TARGET_SECONDS else "misses"
+    print(f"\ncollapse {face.n_faces} -> 1000 triangles: {wall:.3f} s wall, {cpu:.3f} s CPU "
+          f"(target <= {TARGET_SECONDS} s: {verdict})")
+
+    t0 = time.perf_counter()
+    finest = reduce_face(face, LEVELS[-1])
+    t1 = time.perf_counter()
+    from facecast.animation.fat import build_fat
+
+    with_fat = build_fat(finest)[0]
+    t2 = time.perf_counter()
+    sf = scalable_face(with_fat, LEVELS)
+    t3 = time.perf_counter()
+    print(f"scalable_face stages: reduce to {LEVELS[-1]}: {t1 - t0:.2f} s, FAT: {t2 - t1:.2f} s, "
+          f"collapses + clusters + errors: {t3 - t2:.2f} s")
+
+    ref = _soup([(m.vertices, m.faces) for m in face.meshes.values()])
+    size = float(np.linalg.norm(np.ptp(face.bounds, axis=0)))
+    print("\ngeometric error against the input surface, over the face's size "
+          f"({size:.3f} m):")
+    print(f"  {'':<22} {'tris':>7} {'mean':>11} {'Hausdorff':>11} {'fps':>9} "
+          f"{'in place':>10}")
+    for level, triangles in enumerate(LEVELS):
+        print(f" level {level} ({triangles} asked)")
+        ours_face = sf.level(level)
+        ours = [(n, m.vertices, m.faces) for n, m in ours_face.meshes.items()]
+        mine = _row("ours (half-edge)", face, ours, ref, size)
+        for optimal, label in ((True, "pymeshlab"), (False, "pymeshlab in place")):
+            pml = _pymeshlab(face, triangles, optimal)
+            if pml is None:
+                print("  pymeshlab              not installed (pip install -e \".[bench]\")")
+                break
+            theirs = _row(label, face, pml, ref, size)
+            print(f"  {'ours / ' + label:<29} {mine[0] / theirs[0]:>11.2f} "
+                  f"{mine[1] / theirs[1]:>11.2f}   (target <= {TARGET_RATIO})")
+        _row("fast-simplification", face, _fast_simplification(face, triangles), ref, size)
+
+    print("\nScalableFace.level (prefix selection of meshes and FAT):")
+    for level in range(sf.n_levels):
+        seconds = best_of(lambda lv=level: sf.level(lv), 5)
+        print(f"  level {level}: {sf.n_triangles(level):>6} triangles, "
+              f"{sf.n_vertices(level):>6} vertices, error {sf.errors[level]:.5f}, "
+              f"{1000 * seconds:.2f} ms")
+
+
+if __name__ == "__main__":
+    main()
