@@ -23,8 +23,9 @@ done when it would
 * flip or flatten a triangle: each triangle that u's move changes must keep a positive
   area, face the same side as before, and face the side of its corners' original normals.
 
-The loop is numba-compiled with a binary heap of one best collapse per vertex, re-checked
-when it is popped (lazy invalidation).
+The loop is numba-compiled with an indexed binary heap holding each vertex's cheapest
+collapse (updated in place when its neighbourhood changes); the collapse on top is checked
+against the rules when it comes up, and replaced by the vertex's best allowed one if it fails.
 """
 
 from __future__ import annotations
@@ -351,55 +352,72 @@ def _cheapest(u, V, F, falive, head, nxt, Q, border, pinned, weight, fbuf, nbuf,
 
 
 @njit(cache=True, nogil=True)
-def _push(hk, hv, hs, size, key, v, s):  # pragma: no cover
-    """Push onto the heap (growing its arrays when full); returns the arrays and new size."""
-    if size >= len(hk):
-        nk = np.empty(2 * len(hk))
-        nv = np.empty(2 * len(hk), np.int64)
-        ns = np.empty(2 * len(hk), np.int64)
-        nk[:size] = hk[:size]
-        nv[:size] = hv[:size]
-        ns[:size] = hs[:size]
-        hk, hv, hs = nk, nv, ns
-    i = size
+def _sift_up(hk, hv, pos, i):  # pragma: no cover
+    key, v = hk[i], hv[i]
     while i > 0:
         parent = (i - 1) // 2
         if hk[parent] <= key:
             break
         hk[i] = hk[parent]
         hv[i] = hv[parent]
-        hs[i] = hs[parent]
+        pos[hv[i]] = i
         i = parent
     hk[i] = key
     hv[i] = v
-    hs[i] = s
-    return hk, hv, hs, size + 1
+    pos[v] = i
 
 
 @njit(cache=True, nogil=True)
-def _pop(hk, hv, hs, size):  # pragma: no cover
-    """Pop the smallest key: (key, value, stamp, new size)."""
-    key, v, s = hk[0], hv[0], hs[0]
-    size -= 1
-    lk, lv, ls = hk[size], hv[size], hs[size]
-    i = 0
+def _sift_down(hk, hv, pos, i, size):  # pragma: no cover
+    key, v = hk[i], hv[i]
     while True:
         child = 2 * i + 1
         if child >= size:
             break
         if child + 1 < size and hk[child + 1] < hk[child]:
             child += 1
-        if hk[child] >= lk:
+        if hk[child] >= key:
             break
         hk[i] = hk[child]
         hv[i] = hv[child]
-        hs[i] = hs[child]
+        pos[hv[i]] = i
         i = child
-    if size > 0:
-        hk[i] = lk
-        hv[i] = lv
-        hs[i] = ls
-    return key, v, s, size
+    hk[i] = key
+    hv[i] = v
+    pos[v] = i
+
+
+@njit(cache=True, nogil=True)
+def _heap_set(hk, hv, pos, size, v, key):  # pragma: no cover
+    """Give vertex v the key (inf: take it out of the heap); returns the new size."""
+    i = pos[v]
+    if key == np.inf:
+        if i < 0:
+            return size
+        size -= 1
+        pos[v] = -1
+        if i < size:
+            moved = hv[size]
+            hk[i] = hk[size]
+            hv[i] = moved
+            pos[moved] = i
+            _sift_up(hk, hv, pos, i)
+            if pos[moved] == i:
+                _sift_down(hk, hv, pos, i, size)
+        return size
+    if i < 0:
+        hk[size] = key
+        hv[size] = v
+        pos[v] = size
+        _sift_up(hk, hv, pos, size)
+        return size + 1
+    old = hk[i]
+    hk[i] = key
+    if key < old:
+        _sift_up(hk, hv, pos, i)
+    else:
+        _sift_down(hk, hv, pos, i, size)
+    return size
 
 
 @njit(cache=True, nogil=True)
@@ -420,7 +438,6 @@ def _collapse_loop(V, F0, Q0, border, pinned, weight, normals, target, length_we
             nxt[c] = head[w]
             head[w] = c
     valive = np.ones(n, np.bool_)
-    stamp = np.zeros(n, np.int64)
     tgt = np.full(n, -1, np.int64)
     mark = np.zeros(n, np.int64)
     mark2 = np.zeros(n, np.int64)
@@ -432,17 +449,16 @@ def _collapse_loop(V, F0, Q0, border, pinned, weight, normals, target, length_we
     ncnt = np.empty(max_degree, np.int64)
     cost = np.empty(max_degree)
     ring = np.empty(max_degree, np.int64)
-    cap = max(16, 2 * n)
-    hk = np.empty(cap)
-    hv = np.empty(cap, np.int64)
-    hs = np.empty(cap, np.int64)
+    hk = np.empty(max(n, 1))
+    hv = np.empty(max(n, 1), np.int64)
+    pos = np.full(n, -1, np.int64)
     size = 0
     for u in range(n):
         c, t = _cheapest(u, V, F, falive, head, nxt, Q, border, pinned, weight, fbuf, nbuf,
                          ncnt, slot, mark, ids, length_weight, max_degree)
+        tgt[u] = t
         if t >= 0:
-            tgt[u] = t
-            hk, hv, hs, size = _push(hk, hv, hs, size, c, u, stamp[u])
+            size = _heap_set(hk, hv, pos, size, u, c)
     removed = np.empty(n, np.int64)
     kept = np.empty(n, np.int64)
     left = np.empty(n, np.int64)
@@ -450,9 +466,7 @@ def _collapse_loop(V, F0, Q0, border, pinned, weight, normals, target, length_we
     alive = m
     ring_id = -1
     while alive > target and size > 0:
-        key, u, s, size = _pop(hk, hv, hs, size)
-        if not valive[u] or s != stamp[u]:
-            continue
+        u = hv[0]
         t = tgt[u]
         ok = False
         if t >= 0 and valive[t]:
@@ -462,14 +476,12 @@ def _collapse_loop(V, F0, Q0, border, pinned, weight, normals, target, length_we
             if nf > 0 and mark[t] == ring_id:
                 ok = _allowed(u, t, ncnt[slot[t]], V, F, falive, head, nxt, border, normals,
                               fbuf, nf, mark, mark2, ids, area_eps)
-        if not ok:  # stale: find u's best collapse now
-            stamp[u] += 1
+        if not ok:  # stale: find u's best allowed collapse now
             c, t = _best(u, V, F, falive, head, nxt, Q, border, pinned, weight, normals, fbuf,
                          nbuf, ncnt, cost, slot, mark, mark2, ids, length_weight, area_eps,
                          max_degree)
             tgt[u] = t
-            if t >= 0:
-                hk, hv, hs, size = _push(hk, hv, hs, size, c, u, stamp[u])
+            size = _heap_set(hk, hv, pos, size, u, c)
             continue
         # collapse u -> t: triangles on the edge die, the others take t in u's place
         c = head[u]
@@ -489,7 +501,7 @@ def _collapse_loop(V, F0, Q0, border, pinned, weight, normals, target, length_we
         for i in range(10):
             Q[t, i] += Q[u, i]
         valive[u] = False
-        stamp[u] += 1
+        size = _heap_set(hk, hv, pos, size, u, np.inf)
         removed[steps] = u
         kept[steps] = t
         left[steps] = alive
@@ -506,10 +518,8 @@ def _collapse_loop(V, F0, Q0, border, pinned, weight, normals, target, length_we
                 nr += 1
         for i in range(-1, nr):
             w = t if i < 0 else ring[i]
-            stamp[w] += 1
             c2, t2 = _cheapest(w, V, F, falive, head, nxt, Q, border, pinned, weight, fbuf,
                                nbuf, ncnt, slot, mark, ids, length_weight, max_degree)
             tgt[w] = t2
-            if t2 >= 0:
-                hk, hv, hs, size = _push(hk, hv, hs, size, c2, w, stamp[w])
+            size = _heap_set(hk, hv, pos, size, w, c2)
     return removed[:steps].copy(), kept[:steps].copy(), left[:steps].copy()
