@@ -24,7 +24,7 @@ from facecast.animation.engine import Deformer
 from facecast.animation.fat import build_fat
 from facecast.errors import FacecastError
 from facecast.geometry.distance import point_to_surface, sample_surface
-from facecast.geometry.lod import scalable_face
+from facecast.geometry.lod import level_distances, scalable_face
 from facecast.model.default_face import default_face
 from facecast.model.face_model import FaceModel, FeaturePointBinding, Mesh
 
@@ -278,6 +278,9 @@ def test_errors_grow_toward_the_coarse_levels(case):
     fast = point_to_surface(points, lv, lf)  # never shorter, and its mean within 5 %
     assert (fast >= proven - 1e-12).all() and fast.mean() <= 1.05 * proven.mean()
     assert exact.mean() / size < 2.5 * sf.errors[0]
+    mean, hausdorff = level_distances(sf, exact=True)
+    assert mean[-1] == hausdorff[-1] == 0
+    assert np.all(hausdorff[:-1] >= mean[:-1]) and np.all(mean[:-1] <= sf.errors[:-1] + 1e-12)
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -44,8 +44,8 @@ from facecast.model.face_model import (
 )
 from facecast.model.scalable_face import ScalableFace
 
-__all__ = ["PROXIMITY_REACH", "RESIST", "carry_tables", "fat_weights", "level_errors",
-           "proximity_weights", "reduce_face", "scalable_face"]
+__all__ = ["PROXIMITY_REACH", "RESIST", "carry_tables", "fat_weights", "level_distances",
+           "level_errors", "proximity_weights", "reduce_face", "scalable_face"]
 
 #: How much more a fully animated vertex costs to remove than a still one (1 + RESIST times).
 RESIST = 4.0
@@ -217,12 +217,21 @@ def _soup(face: FaceModel) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(vertices), np.concatenate(faces)
 
 
-def level_errors(scalable: ScalableFace) -> np.ndarray:
-    """Geometric error of every level over the face's size (0 for the finest)."""
+def level_distances(scalable: ScalableFace, exact: bool = False
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and Hausdorff distance of every level to the finest, over the face's size (0 for
+    the finest); ``exact``: proven nearest triangles (slower; see ``distance``)."""
     full_v, full_f = _soup(scalable.face)
     size = float(np.linalg.norm(np.ptp(scalable.face.bounds, axis=0))) or 1.0
-    out = np.zeros(scalable.n_levels)
+    mean, worst = np.zeros(scalable.n_levels), np.zeros(scalable.n_levels)
     for level in range(scalable.n_levels - 1):
         v, f = _soup(scalable.level(level))
-        out[level] = symmetric_distance(v, f, full_v, full_f)[0] / size
-    return out
+        m, h = symmetric_distance(v, f, full_v, full_f, exact=exact)
+        mean[level], worst[level] = m / size, h / size
+    return mean, worst
+
+
+def level_errors(scalable: ScalableFace) -> np.ndarray:
+    """Geometric error of every level over the face's size (0 for the finest): the mean of
+    ``level_distances``."""
+    return level_distances(scalable)[0]
