@@ -325,6 +325,17 @@ def _best(u, V, F, falive, head, nxt, Q, border, pinned, weight, normals, fbuf, 
 
 
 @njit(cache=True, nogil=True)
+def _cost(u, x, V, Q, weight, length_weight):  # pragma: no cover
+    """The cost of collapsing u into x."""
+    dx = V[u, 0] - V[x, 0]
+    dy = V[u, 1] - V[x, 1]
+    dz = V[u, 2] - V[x, 2]
+    l2 = dx * dx + dy * dy + dz * dz
+    e = _error(Q, u, x, V[x, 0], V[x, 1], V[x, 2])
+    return (max(e, 0.0) + length_weight * l2 * l2) * (1.0 + weight[u])
+
+
+@njit(cache=True, nogil=True)
 def _cheapest(u, V, F, falive, head, nxt, Q, border, pinned, weight, fbuf, nbuf, ncnt, slot,
               mark, ids, length_weight, max_degree):  # pragma: no cover
     """The cheapest collapse of u by cost alone (checked when it is popped): (cost, target
@@ -339,12 +350,7 @@ def _cheapest(u, V, F, falive, head, nxt, Q, border, pinned, weight, fbuf, nbuf,
         ok = ncnt[j] == 1 if border[u] else ncnt[j] == 2
         if not ok:
             continue
-        dx = V[u, 0] - V[x, 0]
-        dy = V[u, 1] - V[x, 1]
-        dz = V[u, 2] - V[x, 2]
-        l2 = dx * dx + dy * dy + dz * dz
-        e = _error(Q, u, x, V[x, 0], V[x, 1], V[x, 2])
-        c = (max(e, 0.0) + length_weight * l2 * l2) * (1.0 + weight[u])
+        c = _cost(u, x, V, Q, weight, length_weight)
         if c < best:
             best = c
             target = x
@@ -506,16 +512,24 @@ def _collapse_loop(V, F0, Q0, border, pinned, weight, normals, target, length_we
         kept[steps] = t
         left[steps] = alive
         steps += 1
-        # t and its ring change: find their best collapses again
-        # (u's old ring, whose triangles changed, and those that aimed at t, whose cost grew)
+        # t and its ring change: t, the vertices that aimed at u or t (whose cost grew) and
+        # those of u's old ring on a border or without a collapse find their best again; the
+        # other vertices of u's old ring only gained t as a neighbour: that one cost is tried
         nf, nn = _gather(t, F, falive, head, nxt, fbuf, nbuf, ncnt, slot, mark3, ids,
                          max_degree)
         nr = 0
         for i in range(max(nn, 0)):
             w = nbuf[i]
-            if mark[w] == ring_id or tgt[w] == t or tgt[w] == u:
+            if pinned[w]:
+                continue
+            if tgt[w] == t or tgt[w] == u or (mark[w] == ring_id and (border[w] or tgt[w] < 0)):
                 ring[nr] = w
                 nr += 1
+            elif mark[w] == ring_id:
+                c2 = _cost(w, t, V, Q, weight, length_weight)
+                if pos[w] >= 0 and c2 < hk[pos[w]]:
+                    tgt[w] = t
+                    size = _heap_set(hk, hv, pos, size, w, c2)
         for i in range(-1, nr):
             w = t if i < 0 else ring[i]
             c2, t2 = _cheapest(w, V, F, falive, head, nxt, Q, border, pinned, weight, fbuf,
