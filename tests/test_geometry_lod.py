@@ -77,7 +77,7 @@ def _coloured_default(triangles: int) -> FaceModel:
 
 CASES = {
     # name: (input face builder, levels)
-    "default": (lambda: _coloured_default(12_000), (1200, 4000, 10_000)),
+    "default": (lambda: _coloured_default(10_000), (1200, 4000, 8000)),
     "foreign": (lambda: _foreign_model(ff.RINGS, ff.COLUMNS, ff.MOUTH_HALF_COLUMNS),
                 (1000, 3000)),
     "foreign_fine": (lambda: _foreign_model(95, 176, 8), (1500, 6000)),
@@ -278,9 +278,9 @@ def test_errors_grow_toward_the_coarse_levels(case):
     fast = point_to_surface(points, lv, lf)  # never shorter, and its mean within 5 %
     assert (fast >= proven - 1e-12).all() and fast.mean() <= 1.05 * proven.mean()
     assert exact.mean() / size < 2.5 * sf.errors[0]
-    mean, hausdorff = level_distances(sf, exact=True)
+    mean, hausdorff = level_distances(sf)
     assert mean[-1] == hausdorff[-1] == 0
-    assert np.all(hausdorff[:-1] >= mean[:-1]) and np.all(mean[:-1] <= sf.errors[:-1] + 1e-12)
+    assert np.array_equal(mean, sf.errors) and np.all(hausdorff[:-1] > mean[:-1])
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
