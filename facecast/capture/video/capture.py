@@ -9,6 +9,7 @@ import numpy as np
 from facecast.capture.video import rigid
 from facecast.capture.video.detect import Layout, LayoutError, find_face, find_layout, shifted
 from facecast.capture.video.features import Features
+from facecast.capture.video.pupils import eyeball_rotations
 from facecast.capture.video.result import VideoCapture
 from facecast.capture.video.solve2d import solve_points
 from facecast.capture.video.source import VideoInputError, VideoSource
@@ -32,6 +33,16 @@ def rigid_mask(shape: tuple[int, ...], layout: Layout) -> np.ndarray:
     nose = p["9.15"][1]
     mask[int(nose + 0.1 * es):, :] = 0  # the mouth, the chin and the jaw's outline
     return mask
+
+
+def add_rotations(seq, rotations: dict[int, np.ndarray], faps: tuple[int, ...]
+                  ) -> tuple[int, ...]:
+    """Write FAP -> values (NaN: absent) into ``seq``; the measured FAPs with them."""
+    for number, v in rotations.items():
+        good = np.isfinite(v)
+        seq.values[:, number - 1] = np.where(good, v, 0.0)
+        seq.mask[:, number - 1] = good
+    return tuple(sorted(set(faps) | set(rotations)))
 
 
 def _first(frames, name: str) -> np.ndarray:
@@ -112,6 +123,7 @@ def capture_video(source: VideoSource, *, markers: bool = False,
     roll = np.array(rolls)
     seq, fapu, faps = solve_points(arrays, roll, source.fps, name=name,
                                    points0=layout_.points)
+    faps = add_rotations(seq, eyeball_rotations(arrays, fapu.ES * 1024.0), faps)
     lost = ~np.isfinite(roll)
     return VideoCapture(seq, fapu, np.array(conf), lost, arrays, faps, "markerless", box,
                         (w, h))

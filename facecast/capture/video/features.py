@@ -15,6 +15,7 @@
 - The eyelids (3.1-3.4): the eyeball (pixels far from the skin's colour) in the columns
   through the pupil; its top is the upper lid, its bottom the lower lid; no eyeball left
   (the eye shut): both lids at the first frame's lower lid.
+- The pupils (3.5, 3.6: the iris centres) and the eye corners: :mod:`.pupils`.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from facecast.capture.video.detect import (
     inner_corner_x,
     skin_distance,
 )
+from facecast.capture.video.pupils import Pupils
 
 #: Points Lucas-Kanade follows, with the window (pixels, as a share of the eye distance).
 LK_POINTS = ("2.1", "8.3", "8.4", "4.1", "4.2", "4.5", "4.6")
@@ -84,6 +86,7 @@ class Features:
         self.rows = (int(p["9.15"][1]), int(min(gray0.shape[0] - 1, p["2.1"][1])))
         self.half = max(1, int(round(0.05 * self.es)))
         self.radius = CREASE_RADIUS * (p["8.2"][1] - p["8.1"][1])
+        self.pupils = Pupils(layout, gray0)
 
     def measure(self, gray: np.ndarray, lab: np.ndarray) -> tuple[dict[str, np.ndarray],
                                                                  dict[str, bool]]:
@@ -105,6 +108,7 @@ class Features:
         self.corners(gray, pts, ok)
         self.mouth(gray, lab, pts, ok)
         self.eyes(lab, pts, ok)
+        self.pupils.measure(gray, pts, ok)
         return pts, ok
 
     def corners(self, gray: np.ndarray, pts: dict, ok: dict) -> None:
