@@ -15,6 +15,10 @@ DESCRIPTION = (
     "along the nose-to-chin line, lip corners, eyelids and brows, head roll; with --markers, "
     "painted green dots on the feature points of a dot layout. Head yaw and pitch are not "
     "measured (FAP 48, 49 absent). Frames where tracking is lost leave their FAPs absent. "
+    "Ctrl-C stops a capture (a camera's, or a file's before its end): the camera is released "
+    "and the frames so far are written (.fap and --report) and kept, exit status 0; stopped "
+    "before the first frame, nothing is written and the exit status is 130, the shell's for "
+    "an interrupt (nothing was done). A second Ctrl-C aborts at once, writing nothing. "
     "docs/capture-video.md tells the method.")
 
 
@@ -65,6 +69,7 @@ def build_report(got, source_name: str):
 def run_video(args: argparse.Namespace) -> int:
     """A video or a camera to FAPs, written as a .fap file."""
     import os
+    import sys
 
     import numpy as np
 
@@ -75,7 +80,7 @@ def run_video(args: argparse.Namespace) -> int:
     from facecast.capture.progress import progress
     from facecast.capture.video.capture import capture_video
     from facecast.capture.video.dots import read_dot_layout
-    from facecast.capture.video.source import open_video
+    from facecast.capture.video.source import CaptureStopped, open_video, stop_on_interrupt
     from facecast.codec.fap_text import format_fap
     from facecast.fileio import write_text_atomic
 
@@ -94,10 +99,21 @@ def run_video(args: argparse.Namespace) -> int:
         src = input_source(args.layout)
         layout = read_dot_layout(src.data().decode("utf-8", "replace"), src.name)
     source = open_video(args.file, args.camera)
-    with progress(total=args.frames or source.n_frames, desc="tracking", unit="frame",
-                  enabled=not args.quiet) as bar:
-        got = capture_video(source, markers=args.markers, layout=layout, bar=bar,
-                            name=args.name or "facecast capture video", limit=args.frames)
+    with stop_on_interrupt() as stop, progress(total=args.frames or source.n_frames,
+                                               desc="tracking", unit="frame",
+                                               enabled=not args.quiet) as bar:
+        say(f"tracking {source.name} (Ctrl-C stops and keeps the frames so far)")
+        sys.stdout.flush()
+        try:
+            got = capture_video(source, markers=args.markers, layout=layout, bar=bar,
+                                name=args.name or "facecast capture video",
+                                limit=args.frames, stop=stop)
+        except CaptureStopped:
+            print("facecast: stopped by Ctrl-C before the first frame: nothing written",
+                  file=sys.stderr)
+            return 130
+    if stop.is_set():
+        say(f"stopped by Ctrl-C: kept the {got.sequence.n_frames} frames captured so far")
     seq = got.sequence
     report = build_report(got, source.name) if args.report else None
     text = format_fap(seq)

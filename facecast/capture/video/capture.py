@@ -12,9 +12,11 @@ from facecast.capture.video.features import Features
 from facecast.capture.video.pupils import eyeball_rotations
 from facecast.capture.video.result import VideoCapture
 from facecast.capture.video.solve2d import solve_points
-from facecast.capture.video.source import VideoInputError, VideoSource
+from facecast.capture.video.source import CaptureStopped, VideoInputError, VideoSource
 
 if TYPE_CHECKING:
+    import threading
+
     from facecast.capture.video.dots import DotLayout
 
 
@@ -45,24 +47,28 @@ def add_rotations(seq, rotations: dict[int, np.ndarray], faps: tuple[int, ...]
     return tuple(sorted(set(faps) | set(rotations)))
 
 
-def _first(frames, name: str) -> np.ndarray:
+def _first(frames, name: str, stop: threading.Event | None = None) -> np.ndarray:
     try:
         return next(frames)
     except StopIteration:
+        if stop is not None and stop.is_set():
+            raise CaptureStopped(f"{name}: stopped before the first frame") from None
         raise VideoInputError("the video has no frames", name) from None
 
 
 def capture_video(source: VideoSource, *, markers: bool = False,
                   layout: DotLayout | None = None, bar: Any = None,
                   name: str = "facecast capture video",
-                  limit: int | None = None) -> VideoCapture:
+                  limit: int | None = None,
+                  stop: threading.Event | None = None) -> VideoCapture:
     """FAPs of a video of a performer who starts neutral and facing the camera: marker-less,
     or from painted dots (``markers``, placed by ``layout``); ``bar`` (a progress bar) is
-    advanced once a frame; ``limit`` caps the frames read."""
+    advanced once a frame; ``limit`` caps the frames read; once ``stop`` (a threading.Event)
+    is set no more are read, and those so far are kept (CaptureStopped if there are none)."""
     import cv2
 
-    frames = source.frames(limit)
-    first = _first(frames, source.name)
+    frames = source.frames(limit, stop)
+    first = _first(frames, source.name, stop)
     gray0 = cv2.cvtColor(first, cv2.COLOR_BGR2GRAY)
     box = find_face(gray0)
     if box is None:

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 
-from facecast.errors import FileLocatedError
+from facecast.errors import FacecastError, FileLocatedError
 
 #: Frame rate assumed when a file or camera reports none.
 DEFAULT_FPS = 25.0
@@ -17,6 +18,10 @@ DEFAULT_FPS = 25.0
 
 class VideoInputError(FileLocatedError):
     """A video that cannot be read: no such file, not a video, no frame, no face."""
+
+
+class CaptureStopped(FacecastError):
+    """The capture was stopped (Ctrl-C) before its first frame: nothing to keep."""
 
 
 @dataclass
@@ -28,13 +33,14 @@ class VideoSource:
     n_frames: int | None
     capture: object  # cv2.VideoCapture
 
-    def frames(self, limit: int | None = None) -> Iterator[np.ndarray]:
-        """The frames (h, w, 3) BGR uint8, at most ``limit`` of them; the source is released
-        at the end."""
+    def frames(self, limit: int | None = None, stop: threading.Event | None = None
+               ) -> Iterator[np.ndarray]:
+        """The frames (h, w, 3) BGR uint8, at most ``limit`` of them, none after ``stop`` is
+        set; the source (a camera too) is released at the end."""
         cap = self.capture
         k = 0
         try:
-            while limit is None or k < limit:
+            while (limit is None or k < limit) and not (stop is not None and stop.is_set()):
                 ok, frame = cap.read()
                 if not ok or frame is None:
                     break
@@ -44,6 +50,34 @@ class VideoSource:
                 k += 1
         finally:
             cap.release()
+
+
+@contextmanager
+def stop_on_interrupt() -> Iterator[threading.Event]:
+    """An event that Ctrl-C (SIGINT) sets inside the block instead of raising
+    KeyboardInterrupt, so a capture can stop between frames and keep them; a second Ctrl-C
+    raises KeyboardInterrupt as usual. SIGINT ignored (a background job) or a thread other
+    than the main one: the event is never set. The old handler is back after the block."""
+    import signal
+
+    stop = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    old = signal.getsignal(signal.SIGINT)
+    if old is signal.SIG_IGN:
+        yield stop
+        return
+
+    def first(signum, frame) -> None:
+        stop.set()
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    signal.signal(signal.SIGINT, first)
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGINT, old if old is not None else signal.default_int_handler)
 
 
 @contextmanager
