@@ -1,13 +1,15 @@
 """Prints how well video capture recovers a known animation, and how fast it tracks.
 
 The built-in face plays the capture truth (tests/test_capture_loop.py: jaw, lip corners,
-blinks, brows, head roll; the nod and turn left out, as a frontal video cannot measure them),
+blinks, brows, head roll; the nod and turn left out, as a frontal video cannot measure them)
+with a gaze added (eyeball yaw 23/24 and pitch 25/26, as tests/test_capture_video_pupils.py),
 rendered by the 3D player at 640x480, 60 fps, 300 frames, to an H.264 video, plain and with
 green dots at the feature points of the default dot layout; both are captured back.
 Printed: the correlation per FAP and the RMSE (FAPU, and as a share of the FAP's peak);
-targets: dots >= 0.95 per FAP, marker-less >= 0.8 for the jaw, lip corners, eyelids and
-brows; then the tracking speed (frames per second, decoding included; target >= 30), by the
-clock and per CPU second (the figure a loaded machine does not distort).
+targets: dots >= 0.95 per FAP, marker-less >= 0.8 for the jaw, lip corners, eyelids,
+brows and eyeballs (dots do not see the eyeballs); then the tracking speed (frames per
+second, decoding included; target >= 30), by the clock and per CPU second (the figure a
+loaded machine does not distort).
 Run: python benchmarks/bench_capture_video.py
 """
 
@@ -25,16 +27,30 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from facecast.capture.video.capture import capture_video  # noqa: E402
 from facecast.capture.video.dots import DEFAULT_LAYOUT  # noqa: E402
 from facecast.capture.video.source import open_video  # noqa: E402
+from facecast.model.fap_sequence import FapSequence  # noqa: E402
 from facecast.player.video import write_video  # noqa: E402
 from tests.test_capture_video import VIDEO_TRUTH, render_truth, video_truth  # noqa: E402
 
 SIZE = (640, 480)
-TARGETS = {"markerless": (0.8, (3, 6, 7, 12, 13, 19, 20, 31, 32, 35, 36)),
+EYEBALLS = (23, 24, 25, 26)
+TARGETS = {"markerless": (0.8, (3, 6, 7, 12, 13, 19, 20, 31, 32, 35, 36, *EYEBALLS)),
            "dots": (0.95, VIDEO_TRUTH)}
+PRINTED = {"markerless": tuple(sorted(VIDEO_TRUTH + EYEBALLS)), "dots": VIDEO_TRUTH}
+
+
+def gaze_truth() -> FapSequence:
+    """The video truth (60 fps) with a parallel gaze: yaw 0.22 rad, pitch 0.14 rad sweeps."""
+    seq = video_truth(step=1)
+    t = np.arange(seq.n_frames) / seq.fps
+    ramp = np.clip((t - 0.5) / 0.3, 0, 1)
+    v = seq.values.copy()
+    v[:, [22, 23]] = (22000 * np.sin(2 * np.pi * t / 2.0) * ramp)[:, None]
+    v[:, [24, 25]] = (14000 * np.sin(2 * np.pi * t / 1.4 + 1.0) * ramp)[:, None]
+    return FapSequence(v, fps=seq.fps, name="video truth with gaze")
 
 
 def main() -> None:
-    truth = video_truth(step=1)
+    truth = gaze_truth()
     with tempfile.TemporaryDirectory() as tmp:
         paths = {"markerless": Path(tmp) / "plain.mp4", "dots": Path(tmp) / "dots.mp4"}
         write_video(render_truth(truth, SIZE), paths["markerless"], truth.fps)
@@ -51,7 +67,7 @@ def main() -> None:
                   f"{seq.n_frames / cpu:.1f} per CPU second, all threads), "
                   f"{int(got.lost.sum())} frames lost")
             print(f"  {'FAP':>4} {'present':>8} {'corr':>7} {'RMSE':>8} {'/peak':>7}  target")
-            for f in VIDEO_TRUTH:
+            for f in PRINTED[mode]:
                 ok = seq.mask[:, f - 1]
                 a, b = truth.values[ok, f - 1], seq.values[ok, f - 1]
                 corr = np.corrcoef(a, b)[0, 1] if ok.sum() > 2 else float("nan")

@@ -12,7 +12,8 @@ DESCRIPTION = (
     "(no model download). THE PERFORMER MUST START NEUTRAL, facing the camera: the first "
     "frame finds the face (the OpenCV wheel's Haar cascade), sets up the features and "
     "measures the FAPU every FAP is normalised by. Marker-less: the mouth's edge profile "
-    "along the nose-to-chin line, lip corners, eyelids and brows, head roll; with --markers, "
+    "along the nose-to-chin line, lip corners, eyelids, eyeballs (FAP 23-26) and brows, "
+    "head roll; with --markers, "
     "painted green dots on the feature points of a dot layout. Head yaw and pitch are not "
     "measured (FAP 48, 49 absent). Frames where tracking is lost leave their FAPs absent. "
     "Ctrl-C stops a capture (a camera's, or a file's before its end): the camera is released "
@@ -44,6 +45,7 @@ def build_report(got, source_name: str):
         if series:
             plots.append(Plot(title, t, series, "pixels", spans))
     groups = {"jaw and lips": (3, 4, 5, 6, 7, 12, 13), "eyelids": (19, 20, 21, 22),
+              "eyeballs (AU)": (23, 24, 25, 26),
               "brows": (31, 32, 33, 34, 35, 36), "head roll": (50,)}
     for title, numbers in groups.items():
         series = {}

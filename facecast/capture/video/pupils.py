@@ -18,7 +18,8 @@
   the moving sclera and iris drag them, and their noise made the gaze worse.)
 - A lid gap under BLINK_SHARE of the neutral's (a blink, a squint that hides the iris), a
   centre farther than REACH from the first frame's, or no dark pixel found: that eye's two
-  FAPs are absent in that frame.
+  FAPs are absent in that frame. An eye whose first frame shows a lid gap under MIN_GAP
+  pixels, or too few pixels around the pupil to read its levels, is not measured at all.
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ from facecast.mpeg4.fapu import AU_RADIANS
 EYEBALL_RADIUS_ES = 0.19
 #: A lid gap below this share of the first frame's: the iris is hidden, its FAPs absent.
 BLINK_SHARE = 0.6
+#: The least lid gap (pixels) of the first frame whose eye's gaze is measured.
+MIN_GAP = 3.0
 #: The mean shift's search disc and the pupil's, in iris radii.
 IRIS_SEARCH = 1.3
 PUPIL_SEARCH = 0.6
@@ -92,8 +95,9 @@ class Eye:
 
 
 def eye_levels(gray: np.ndarray, pupil: np.ndarray, radius: float, rows: tuple[float, float]
-               ) -> tuple[float, float | None]:
-    """The iris and pupil thresholds (this module's doc) of a neutral eye."""
+               ) -> tuple[float, float | None] | None:
+    """The iris and pupil thresholds (this module's doc) of a neutral eye; None if the eye
+    shows too few pixels to tell."""
     h, w = gray.shape[:2]
     x0, x1 = int(max(0, pupil[0] - 2.5 * radius)), int(min(w, pupil[0] + 2.5 * radius + 1))
     y0, y1 = int(max(0, np.ceil(rows[0]))), int(min(h, np.floor(rows[1]) + 1))
@@ -102,9 +106,12 @@ def eye_levels(gray: np.ndarray, pupil: np.ndarray, radius: float, rows: tuple[f
     r2 = (xx - pupil[0]) ** 2 + (yy - pupil[1]) ** 2
     inner = g[r2 <= (0.8 * radius) ** 2]
     outer = g[r2 >= (1.3 * radius) ** 2]
-    sclera = float(np.percentile(outer, 90)) if outer.size else float(g.max())
+    middle = g[r2 <= (0.35 * radius) ** 2]
+    if min(inner.size, outer.size, middle.size) == 0:
+        return None
+    sclera = float(np.percentile(outer, 90))
     iris = float(np.median(inner))
-    core = float(np.percentile(g[r2 <= (0.35 * radius) ** 2], 10))
+    core = float(np.percentile(middle, 10))
     pupil_level = 0.5 * (core + iris) if iris - core > 20.0 else None
     return 0.5 * (iris + sclera), pupil_level
 
@@ -119,7 +126,10 @@ class Pupils:
             gap = float(p[low][1] - p[top][1])
             radius = 0.5 * gap
             rows = (p[top][1] + LID_MARGIN * radius, p[low][1] - LID_MARGIN * radius)
-            iris_level, pupil_level = eye_levels(gray0, p[pupil], radius, rows)
+            levels = eye_levels(gray0, p[pupil], radius, rows) if gap >= MIN_GAP else None
+            if levels is None:  # too small an eye: its gaze is not measured
+                continue
+            iris_level, pupil_level = levels
             eye = Eye(pupil, (top, low), radius, gap, iris_level, pupil_level,
                       np.asarray(p[pupil], float))
             c = self.centre(gray0, eye, eye.centre, rows)
