@@ -96,3 +96,36 @@ def test_dark_centroid_is_sub_pixel():
     assert got[1] > cy
     assert dark_centroid(np.full((40, 50), 220.0), np.array([20.0, 20.0]), 8.0, 150.0,
                          (0.0, 39.0)) is None
+
+
+def test_rotations_are_relative_to_the_eye_corners():
+    """A pupil that moves with its eye's corners (the head) is no gaze; one that moves between
+    them turns the eyeball: toward the picture's right (the face's left) is +yaw, down is
+    +pitch, arcsin of the shift over the eyeball's radius; a lost corner loses the yaw."""
+    from facecast.capture.video.pupils import EYEBALL_RADIUS_ES, eyeball_rotations
+    from facecast.mpeg4.fapu import AU_RADIANS
+
+    es = 100.0
+    r = EYEBALL_RADIUS_ES * es
+    head = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 0.0], [0.0, 0.0]])  # the head moves right
+    gaze = np.array([[0.0, 0.0], [0.0, 0.0], [2.0, 1.5], [-2.0, -1.5]])
+    tracks = {"3.5": np.array([60.0, 40.0]) + head + gaze,
+              "3.11": np.array([50.0, 40.0]) + head, "3.7": np.array([70.0, 40.0]) + head,
+              "3.6": np.array([-40.0, 40.0]) + gaze}  # the right eye: no corners measured
+    tracks["3.7"][3] = np.nan
+    got = eyeball_rotations(tracks, es)
+    yaw, pitch = np.arcsin(2.0 / r) / AU_RADIANS, np.arcsin(1.5 / r) / AU_RADIANS
+    assert got[23][:3] == pytest.approx([0.0, 0.0, yaw])
+    assert np.isnan(got[23][3])
+    assert got[25] == pytest.approx([0.0, 0.0, pitch, -pitch])
+    assert got[24] == pytest.approx([0.0, 0.0, yaw, -yaw]) and got[26][2] == pytest.approx(pitch)
+
+
+def test_opening_ends_sub_pixel():
+    from facecast.capture.video.pupils import opening_ends
+
+    x = np.arange(40, dtype=float)
+    profile = 12.0 * np.clip(np.minimum(x - 10.4, 29.7 - x), -1.0, 1.0)  # above 0 in (10.4, 29.7)
+    assert opening_ends(profile, 20.0, 0.0) == pytest.approx((10.4, 29.7), abs=1e-6)
+    assert opening_ends(profile, 5.0, 0.0) is None  # not inside the eye
+    assert opening_ends(np.full(40, 12.0), 20.0, 0.0) is None  # runs off the picture

@@ -15,7 +15,8 @@
 - The eyelids (3.1-3.4): the eyeball (pixels far from the skin's colour) in the columns
   through the pupil; its top is the upper lid, its bottom the lower lid; no eyeball left
   (the eye shut): both lids at the first frame's lower lid.
-- The pupils (3.5, 3.6: the iris centres) and the eye corners: :mod:`.pupils`.
+- The pupils (3.5, 3.6: the iris centres) and the eye corners (3.7, 3.8, 3.11, 3.12):
+  :mod:`.pupils`.
 """
 
 from __future__ import annotations
@@ -86,7 +87,7 @@ class Features:
         self.rows = (int(p["9.15"][1]), int(min(gray0.shape[0] - 1, p["2.1"][1])))
         self.half = max(1, int(round(0.05 * self.es)))
         self.radius = CREASE_RADIUS * (p["8.2"][1] - p["8.1"][1])
-        self.pupils = Pupils(layout, gray0)
+        self.pupils = Pupils(layout, gray0, lab0)
 
     def measure(self, gray: np.ndarray, lab: np.ndarray) -> tuple[dict[str, np.ndarray],
                                                                  dict[str, bool]]:
@@ -108,7 +109,7 @@ class Features:
         self.corners(gray, pts, ok)
         self.mouth(gray, lab, pts, ok)
         self.eyes(lab, pts, ok)
-        self.pupils.measure(gray, pts, ok)
+        self.pupils.measure(gray, lab, pts, ok)
         return pts, ok
 
     def corners(self, gray: np.ndarray, pts: dict, ok: dict) -> None:

@@ -9,17 +9,23 @@
   between the lids, iterated as a mean shift), then refined by the pupil's darkness-weighted
   centroid (pixels darker than half-way from the pupil to the iris, within 0.6 iris radii),
   when the pupil is darker than the iris. Both are sub-pixel.
+- The eye corners (3.11 and 3.7 of the left eye, 3.12 and 3.8 of the right): the ends of the
+  eye's opening on the first frame's pupil row (the run of pixels far from the skin's colour,
+  sclera or iris alike, so the gaze does not move them), sub-pixel where they cross the
+  threshold. (Lucas-Kanade on the corners was tried and dropped: the moving sclera drags it.)
 - The gaze: the centre's displacement from the first frame's, in the stabilised picture (the
-  head's roll, shift and scale are taken off by the rigid fit, so they do not read as gaze),
-  over the eyeball radius in pixels, EYEBALL_RADIUS_ES x ES, gives sin(yaw) along x and
-  sin(pitch) along y. The picture's x is the face's left: yaw (23, 24) is positive toward it,
-  both eyes alike; the picture's y is down: pitch (25, 26) is positive down, as the standard
-  has them. (Eye corners followed by Lucas-Kanade were tried as the reference and dropped:
-  the moving sclera and iris drag them, and their noise made the gaze worse.)
+  head's roll, shift and scale are taken off by the rigid fit), across less the mean
+  displacement of the eye's two corners (so a head turn the fit cannot take off does not read
+  as gaze), over the eyeball radius in pixels, EYEBALL_RADIUS_ES x ES, gives sin(yaw) along x
+  and sin(pitch) along y. The picture's x is the face's left: yaw (23, 24) is positive toward
+  it, both eyes alike; the picture's y is down: pitch (25, 26) is positive down, as the
+  standard has them. The corners give no height to refer the pitch to (the corner rows
+  measured were too noisy), so a nod reads partly as pitch.
 - A lid gap under BLINK_SHARE of the neutral's (a blink, a squint that hides the iris), a
   centre farther than REACH from the first frame's, or no dark pixel found: that eye's two
-  FAPs are absent in that frame. An eye whose first frame shows a lid gap under MIN_GAP
-  pixels, or too few pixels around the pupil to read its levels, is not measured at all.
+  FAPs are absent in that frame; a corner not found, its yaw. An eye whose first frame shows
+  a lid gap under MIN_GAP pixels, or too few pixels around the pupil to read its levels, is
+  not measured at all.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from facecast.capture.video.detect import Layout
+from facecast.capture.video.detect import EYE_DISTANCE, Layout, skin_distance
 from facecast.mpeg4.fapu import AU_RADIANS
 
 #: The eyeball's radius as a share of the eye separation ES (pupil to pupil), measured on the
@@ -49,8 +55,11 @@ REACH = 1.2
 #: Rows this share of the iris radius inside the measured lids are left out (the lash line).
 LID_MARGIN = 0.15
 
-#: Per eye: the pupil, the upper and lower lid, and the FAPs (yaw, pitch).
-EYES = (("3.5", "3.1", "3.3", (23, 25)), ("3.6", "3.2", "3.4", (24, 26)))
+#: Per eye: the pupil, the upper and lower lid, the corners at the picture's left and right
+#: (the left eye's inner 3.11 and outer 3.7, the right eye's outer 3.12 and inner 3.8), and
+#: the FAPs (yaw, pitch).
+EYES = (("3.5", "3.1", "3.3", ("3.11", "3.7"), (23, 25)),
+        ("3.6", "3.2", "3.4", ("3.12", "3.8"), (24, 26)))
 
 
 def dark_centroid(gray: np.ndarray, centre: np.ndarray, radius: float, level: float,
@@ -92,6 +101,7 @@ class Eye:
     iris_level: float  # grey below which a pixel counts as iris
     pupil_level: float | None  # grey below which a pixel counts as pupil (None: not distinct)
     centre: np.ndarray  # the first frame's iris centre
+    corners: tuple[str, str] | None  # the corners measured (None: not found on frame 0)
 
 
 def eye_levels(gray: np.ndarray, pupil: np.ndarray, radius: float, rows: tuple[float, float]
@@ -116,13 +126,35 @@ def eye_levels(gray: np.ndarray, pupil: np.ndarray, radius: float, rows: tuple[f
     return 0.5 * (iris + sclera), pupil_level
 
 
+def opening_ends(profile: np.ndarray, x: float, threshold: float = EYE_DISTANCE
+                 ) -> tuple[float, float] | None:
+    """The left and right ends (sub-pixel columns, where it crosses ``threshold``) of the run
+    of ``profile`` above ``threshold`` that holds column ``x``; None if ``x`` is outside a
+    run or the run reaches the profile's edge."""
+    inside = profile > threshold
+    c = int(round(x))
+    if not 0 < c < len(profile) - 1 or not inside[c]:
+        return None
+    outside = np.flatnonzero(~inside)
+    left, right = outside[outside < c], outside[outside > c]
+    if not left.size or not right.size:
+        return None
+    a, b = int(left[-1]), int(right[0])  # the last skin column each side
+
+    def cross(i: int, j: int) -> float:  # i outside, j inside
+        return i + (threshold - profile[i]) / (profile[j] - profile[i]) * (j - i)
+
+    return cross(a, a + 1), cross(b, b - 1)
+
+
 class Pupils:
     """The iris centres of stabilised frames (this module's doc)."""
 
-    def __init__(self, layout: Layout, gray0: np.ndarray) -> None:
+    def __init__(self, layout: Layout, gray0: np.ndarray, lab0: np.ndarray) -> None:
         p = layout.points
+        self.layout = layout
         self.eyes: list[Eye] = []
-        for pupil, top, low, _ in EYES:
+        for pupil, top, low, corners, _ in EYES:
             gap = float(p[low][1] - p[top][1])
             radius = 0.5 * gap
             rows = (p[top][1] + LID_MARGIN * radius, p[low][1] - LID_MARGIN * radius)
@@ -131,7 +163,9 @@ class Pupils:
                 continue
             iris_level, pupil_level = levels
             eye = Eye(pupil, (top, low), radius, gap, iris_level, pupil_level,
-                      np.asarray(p[pupil], float))
+                      np.asarray(p[pupil], float), corners)
+            if self.ends(lab0, eye) is None:
+                eye.corners = None
             c = self.centre(gray0, eye, eye.centre, rows)
             eye.centre = eye.centre if c is None else c
             self.eyes.append(eye)
@@ -146,10 +180,27 @@ class Pupils:
         fine = dark_centroid(gray, c, PUPIL_SEARCH * eye.radius, eye.pupil_level, rows, steps=3)
         return c if fine is None else fine
 
-    def measure(self, gray: np.ndarray, pts: dict, ok: dict) -> None:
-        """Add the iris centres (3.5, 3.6) of a stabilised frame to its points ``pts`` and
-        their found flags ``ok``; the lids 3.1-3.4 must be in them."""
+    def ends(self, lab: np.ndarray, eye: Eye) -> tuple[float, float] | None:
+        """The eye corners' columns (picture left, right): the ends of the eye's opening on
+        the first frame's pupil row and the rows either side, where the eye's colour gives way
+        to the skin's."""
+        r = int(round(eye.centre[1]))
+        if not 1 <= r < lab.shape[0] - 1:
+            return None
+        lay = self.layout
+        dist = skin_distance(lab[r - 1:r + 2], lay.skin, lay.skin_spread)
+        return opening_ends(dist.mean(axis=0), eye.centre[0])
+
+    def measure(self, gray: np.ndarray, lab: np.ndarray, pts: dict, ok: dict) -> None:
+        """Add the iris centres (3.5, 3.6) and the eye corners of a stabilised frame (grey and
+        Lab) to its points ``pts`` and their found flags ``ok``; the lids 3.1-3.4 must be in
+        them."""
         for eye in self.eyes:
+            if eye.corners is not None:
+                ends = self.ends(lab, eye)
+                for fp, x in zip(eye.corners, ends or (np.nan, np.nan), strict=True):
+                    pts[fp] = np.array([x, eye.centre[1]])  # on the pupil's row
+                    ok[fp] = ends is not None
             top, low = eye.lids
             found = None
             if ok.get(top) and ok.get(low):
@@ -168,14 +219,17 @@ class Pupils:
 def eyeball_rotations(tracks: dict[str, np.ndarray], es: float
                       ) -> dict[int, np.ndarray]:
     """FAP 23-26 (AU; NaN where absent) from the stabilised tracks (fp -> (F, 2) pixels, NaN
-    where lost; frame 0 the neutral) of the pupils, for an eye separation of ``es`` pixels;
-    an eye without a pupil track gives nothing."""
+    where lost; frame 0 the neutral) of the pupils and eye corners, for an eye separation of
+    ``es`` pixels; an eye without a pupil track gives nothing."""
     radius = EYEBALL_RADIUS_ES * es
     out: dict[int, np.ndarray] = {}
-    for pupil, _, _, (yaw, pitch) in EYES:
+    for pupil, _, _, corners, (yaw, pitch) in EYES:
         if pupil not in tracks:
             continue
-        s = (tracks[pupil] - tracks[pupil][0]) / radius
+        d = tracks[pupil] - tracks[pupil][0]
+        if all(c in tracks for c in corners):  # across: relative to the corners' middle
+            d[:, 0] -= np.mean([tracks[c][:, 0] - tracks[c][0, 0] for c in corners], axis=0)
+        s = d / radius
         s[np.abs(s) > 1.0] = np.nan  # beyond the eyeball: not a rotation
         out[yaw] = np.arcsin(s[:, 0]) / AU_RADIANS
         out[pitch] = np.arcsin(s[:, 1]) / AU_RADIANS
