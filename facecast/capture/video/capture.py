@@ -9,11 +9,14 @@ import numpy as np
 from facecast.capture.video import rigid
 from facecast.capture.video.detect import Layout, LayoutError, find_face, find_layout, shifted
 from facecast.capture.video.features import Features
+from facecast.capture.video.pupils import eyeball_rotations
 from facecast.capture.video.result import VideoCapture
 from facecast.capture.video.solve2d import solve_points
-from facecast.capture.video.source import VideoInputError, VideoSource
+from facecast.capture.video.source import CaptureStopped, VideoInputError, VideoSource
 
 if TYPE_CHECKING:
+    import threading
+
     from facecast.capture.video.dots import DotLayout
 
 
@@ -34,24 +37,38 @@ def rigid_mask(shape: tuple[int, ...], layout: Layout) -> np.ndarray:
     return mask
 
 
-def _first(frames, name: str) -> np.ndarray:
+def add_rotations(seq, rotations: dict[int, np.ndarray], faps: tuple[int, ...]
+                  ) -> tuple[int, ...]:
+    """Write FAP -> values (NaN: absent) into ``seq``; the measured FAPs with them."""
+    for number, v in rotations.items():
+        good = np.isfinite(v)
+        seq.values[:, number - 1] = np.where(good, v, 0.0)
+        seq.mask[:, number - 1] = good
+    return tuple(sorted(set(faps) | set(rotations)))
+
+
+def _first(frames, name: str, stop: threading.Event | None = None) -> np.ndarray:
     try:
         return next(frames)
     except StopIteration:
+        if stop is not None and stop.is_set():
+            raise CaptureStopped(f"{name}: stopped before the first frame") from None
         raise VideoInputError("the video has no frames", name) from None
 
 
 def capture_video(source: VideoSource, *, markers: bool = False,
                   layout: DotLayout | None = None, bar: Any = None,
                   name: str = "facecast capture video",
-                  limit: int | None = None) -> VideoCapture:
+                  limit: int | None = None,
+                  stop: threading.Event | None = None) -> VideoCapture:
     """FAPs of a video of a performer who starts neutral and facing the camera: marker-less,
     or from painted dots (``markers``, placed by ``layout``); ``bar`` (a progress bar) is
-    advanced once a frame; ``limit`` caps the frames read."""
+    advanced once a frame; ``limit`` caps the frames read; once ``stop`` (a threading.Event)
+    is set no more are read, and those so far are kept (CaptureStopped if there are none)."""
     import cv2
 
-    frames = source.frames(limit)
-    first = _first(frames, source.name)
+    frames = source.frames(limit, stop)
+    first = _first(frames, source.name, stop)
     gray0 = cv2.cvtColor(first, cv2.COLOR_BGR2GRAY)
     box = find_face(gray0)
     if box is None:
@@ -112,6 +129,7 @@ def capture_video(source: VideoSource, *, markers: bool = False,
     roll = np.array(rolls)
     seq, fapu, faps = solve_points(arrays, roll, source.fps, name=name,
                                    points0=layout_.points)
+    faps = add_rotations(seq, eyeball_rotations(arrays, fapu.ES * 1024.0), faps)
     lost = ~np.isfinite(roll)
     return VideoCapture(seq, fapu, np.array(conf), lost, arrays, faps, "markerless", box,
                         (w, h))
