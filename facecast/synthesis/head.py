@@ -17,6 +17,7 @@ from functools import cache
 from importlib import resources
 
 import numpy as np
+from scipy import sparse
 from scipy.ndimage import gaussian_filter1d
 
 from facecast.errors import OptionError
@@ -25,7 +26,13 @@ from facecast.mpeg4.faps import NUM_FAPS
 from facecast.mpeg4.fapu import AU_RADIANS
 from facecast.synthesis.phonemes import TimedPhoneme
 from facecast.synthesis.prosody import Prosody, from_audio, from_phonemes, idle
-from facecast.synthesis.quaternion import flat_squad_path, from_euler, squad_path, to_euler
+from facecast.synthesis.quaternion import (
+    flat_squad_path,
+    flat_squad_weights,
+    from_euler,
+    squad_path,
+    to_euler,
+)
 
 #: The FAPs a head track drives.
 HEAD_FAPS = (48, 49, 50)
@@ -141,7 +148,12 @@ def phrase_speed(angles: np.ndarray, phrases, fps: float) -> np.ndarray:
 
 def _speed(angles: np.ndarray, labels: np.ndarray) -> np.ndarray:
     same = (labels[1:] == labels[:-1]) & (labels[1:] >= 0)
-    return np.linalg.norm(np.diff(angles, axis=0)[same], axis=1)
+    return _norms(np.diff(angles, axis=0)[same])
+
+
+def _norms(v: np.ndarray) -> np.ndarray:
+    """The length of each row of v (T, 3)."""
+    return np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2 + v[:, 2] ** 2)
 
 
 def _keys(prosody: Prosody, seconds: float, rng: np.random.Generator) -> tuple[np.ndarray,
@@ -167,15 +179,20 @@ def _keys(prosody: Prosody, seconds: float, rng: np.random.Generator) -> tuple[n
     return kt, gate[:, None] * (mean + NOISE_WEIGHT * noise)
 
 
-def _path(kt: np.ndarray, keys: np.ndarray, width: float, times: np.ndarray,
-          flat: bool = False) -> np.ndarray:
-    """Euler angles (T, 3), unit spread, through Gaussian-smoothed keys (``width`` keys) by
-    squad (``flat``: its small-angle limit, for the calibration)."""
+def _smoothed(keys: np.ndarray, width: float) -> np.ndarray:
+    """Keys Gaussian-smoothed (``width`` keys), with the slow drift taken out, at unit sd."""
     smooth = gaussian_filter1d(keys, width, axis=0, mode="nearest") if width > 0 else keys
     # the head comes back: slow drift (slower than a sentence) is taken out
     smooth = smooth - gaussian_filter1d(smooth, DRIFT_KEYS, axis=0, mode="nearest")
     sd = smooth.std(axis=0)
-    smooth = smooth / np.where(sd > 1e-12, sd, 1.0)
+    return smooth / np.where(sd > 1e-12, sd, 1.0)
+
+
+def _path(kt: np.ndarray, keys: np.ndarray, width: float, times: np.ndarray,
+          flat: bool = False) -> np.ndarray:
+    """Euler angles (T, 3), unit spread, through Gaussian-smoothed keys (``width`` keys) by
+    squad (``flat``: its small-angle limit, for the calibration)."""
+    smooth = _smoothed(keys, width)
     if flat:
         return flat_squad_path(kt, smooth, times)
     return to_euler(squad_path(kt, from_euler(smooth * DEG), times)) / DEG
@@ -224,21 +241,59 @@ def soft_limit(angles: np.ndarray, limit: np.ndarray) -> np.ndarray:
     return np.where(over > 0, np.sign(angles) * (knee + room * np.tanh(over / room)), angles)
 
 
+class _FlatSpeed:
+    """The mean speed, at the table's Psi, of the small-angle squad path through smoothed
+    keys s, with the path's linear maps built once: the path is M s (M sparse, four keys a
+    row, :func:`flat_squad_weights`), so its phrase Psi is a quadratic form s' G s and its
+    steps inside phrases are E s."""
+
+    def __init__(self, kt: np.ndarray, times: np.ndarray, labels: np.ndarray,
+                 psi: np.ndarray) -> None:
+        columns, weights = flat_squad_weights(kt, times)
+        n_keys = len(kt)
+        inside = labels >= 0
+        # Psi's phrases: those of the labels, or the whole clip as one when none lies inside
+        lab = labels[inside] if inside.any() else np.zeros(len(times), dtype=np.int64)
+        col = columns[inside] if inside.any() else columns
+        w = weights[inside] if inside.any() else weights
+        # sum over phrases of sum (x - phrase mean)^2 = x'x - sum (phrase sum)^2 / count,
+        # with x = M_in s: G = (M_in' M_in - S' diag(1 / count) S) / N, S the phrase sums
+        pairs = (col[:, :, None] * n_keys + col[:, None, :]).ravel()
+        gram = np.bincount(pairs, (w[:, :, None] * w[:, None, :]).ravel(),
+                           minlength=n_keys * n_keys).reshape(n_keys, n_keys)
+        count = np.bincount(lab)
+        used = np.flatnonzero(count)
+        sums = np.bincount((lab[:, None] * n_keys + col).ravel(), w.ravel(),
+                           minlength=len(count) * n_keys).reshape(len(count), n_keys)[used]
+        gram -= np.einsum("pk,pl->kl", sums / count[used, None], sums)
+        self.gram = gram / len(lab)
+        same = np.flatnonzero((labels[1:] == labels[:-1]) & (labels[1:] >= 0))
+        self.steps = sparse.csr_array(
+            (np.concatenate([weights[same + 1], -weights[same]], axis=1).ravel(),
+             np.concatenate([columns[same + 1], columns[same]], axis=1).ravel(),
+             np.arange(0, 8 * len(same) + 1, 8)), shape=(len(same), n_keys))
+        self.psi = np.asarray(psi, dtype=float)
+
+    def __call__(self, keys: np.ndarray, width: float) -> float:
+        smooth = _smoothed(keys, width)
+        square = ((self.gram @ smooth) * smooth).sum(axis=0)
+        psi = np.sqrt(np.maximum(square, 0.0))
+        scale = self.psi / np.where(psi > 1e-12, psi, 1.0)
+        if self.steps.shape[0] == 0:
+            return 0.0
+        return float(_norms((self.steps @ smooth) * scale).mean())
+
+
 def _fit(kt: np.ndarray, keys: np.ndarray, times: np.ndarray, phrases,
          stats: HeadStats) -> np.ndarray:
     """The path in degrees at ``times`` (PATH_FPS) whose Psi is the table's, with the key
     smoothing that brings its mean speed nearest the table's (bisection, on squad's
     small-angle limit; the last path is squad's own)."""
     labels = phrase_labels(phrases, len(times), PATH_FPS)
-
-    def scaled(width: float, flat: bool) -> np.ndarray:
-        path = _path(kt, keys, width, times, flat)
-        psi = _psi(path, labels)
-        return path * (stats.psi / np.where(psi > 1e-12, psi, 1.0))
+    flat_speed = _FlatSpeed(kt, times, labels, stats.psi)
 
     def speed(width: float) -> float:
-        s = _speed(scaled(width, True), labels)
-        return float(s.mean()) if len(s) else 0.0
+        return flat_speed(keys, width)
 
     lo, hi = 0.0, SMOOTHING_MAX
     if speed(lo) <= stats.speed_mean:
@@ -252,4 +307,6 @@ def _fit(kt: np.ndarray, keys: np.ndarray, times: np.ndarray, phrases,
                 lo = mid
             else:
                 hi = mid
-    return scaled((lo + hi) / 2, False)
+    path = _path(kt, keys, (lo + hi) / 2, times)
+    psi = _psi(path, labels)
+    return path * (stats.psi / np.where(psi > 1e-12, psi, 1.0))

@@ -111,44 +111,62 @@ def mix(tracks: list[FapSequence], own: dict[str, int] | None = None) -> FapSequ
     fps = tracks[0].fps
     values = np.zeros((n_tracks, n, NUM_FAPS))
     mask = np.zeros((n_tracks, n, NUM_FAPS), dtype=bool)
-    visemes = np.zeros((n_tracks, n, N_VISEME_FIELDS), dtype=np.int64)
-    expressions = np.zeros((n_tracks, n, N_EXPRESSION_FIELDS), dtype=np.int64)
     for k, t in enumerate(tracks):
-        m = t.n_frames
-        values[k, :m], mask[k, :m] = t.values, t.mask
-        visemes[k, :m], expressions[k, :m] = t.visemes, t.expressions
-    # pref[p, j]: the p-th track in FAP j's preference order (its owner, then input order).
+        values[k, :t.n_frames], mask[k, :t.n_frames] = t.values, t.mask
+    # pref[p, j]: the p-th track in FAP j's preference order (its owner, then input order);
+    # rank[k, j]: track k's place in it.
     order = np.arange(n_tracks)
     pref = np.stack([np.concatenate(([o], order[order != o])) for o in range(n_tracks)])
     pref = pref[owners].T  # (tracks, 68)
-    pv = np.empty_like(values)  # (tracks, frames, 68), each FAP's tracks in its order
-    pm = np.empty_like(mask)
-    for o in np.unique(owners):
-        cols = np.flatnonzero(owners == o)
-        pv[:, :, cols] = values[pref[:, cols[0]]][:, :, cols]
-        pm[:, :, cols] = mask[pref[:, cols[0]]][:, :, cols]
-    first = np.argmax(pm, axis=0)  # (frames, 68): the base's place in the preference order
-    present = pm.any(axis=0)
-    out = np.take_along_axis(pv, first[None], 0)[0]
-    guests = pm & (np.arange(n_tracks)[:, None, None] != first[None])
+    rank = np.argsort(pref, axis=0)
+    # base[f, j]: the track FAP j's value comes from in frame f, the first present in its
+    # preference order (the owner where nothing is present)
+    own_present = mask[owners, :, np.arange(NUM_FAPS)].T
+    base = np.broadcast_to(owners, (n, NUM_FAPS))
+    for k in range(n_tracks - 1, -1, -1):
+        base = np.where(mask[k] & (owners != k), k, base)
+    base = np.where(own_present, owners, base)
+    present = mask.any(axis=0)
+    out = np.take_along_axis(values, base[None], 0)[0]
     blends = [fap_blend(j + 1) for j in range(NUM_FAPS)]
     add = np.array([j for j, b in enumerate(blends) if b.kind == "add"], dtype=np.int64)
-    if add.size:
-        scale = np.array([blends[j].amount for j in add])
-        extra = np.where(guests[:, :, add], pv[:, :, add], 0.0).sum(axis=0)
-        out[:, add] = _clamp(out[:, add] + scale * extra, add)
     close = np.array([j for j, b in enumerate(blends) if b.kind == "close"], dtype=np.int64)
-    if close.size:
-        full = np.array([blends[j].amount for j in close])
-        r = out[:, close]
-        for p in range(n_tracks):
-            b = np.where(guests[p][:, close], pv[p][:, close], 0.0)
-            r = r + b - r * b / full
-        out[:, close] = _clamp(r, close)
+    if n_tracks > 1 and (add.size or close.size):
+        out = _blend(out, values, mask, pref, rank, base, blends, add, close)
     out = np.where(present, out, 0.0)
-    base = pref[first, np.arange(NUM_FAPS)[None, :]]  # (frames, 68): base track index
-    rows = np.arange(n)
-    vis = visemes[base[:, 0], rows]
-    exp = expressions[base[:, 1], rows]
+    vis = np.zeros((n, N_VISEME_FIELDS), dtype=np.int64)
+    exp = np.zeros((n, N_EXPRESSION_FIELDS), dtype=np.int64)
+    for k, t in enumerate(tracks):
+        m = t.n_frames
+        vis[:m][base[:m, 0] == k] = t.visemes[base[:m, 0] == k]
+        exp[:m][base[:m, 1] == k] = t.expressions[base[:m, 1] == k]
     return FapSequence(out, present, fps, "mix", visemes=vis, expressions=exp,
                        version=tracks[0].version)
+
+
+def _blend(out: np.ndarray, values: np.ndarray, mask: np.ndarray, pref: np.ndarray,
+           rank: np.ndarray, base: np.ndarray, blends: list, add: np.ndarray,
+           close: np.ndarray) -> np.ndarray:
+    """The ``add`` and ``close`` columns of ``out`` with the other present tracks' values
+    blended in, taken in each FAP's preference order."""
+    cols = np.concatenate([add, close])
+    frames = np.arange(values.shape[1])[None, :, None]
+    picks = pref[:, cols][:, None, :]
+    pv = values[picks, frames, cols[None, None, :]]  # (tracks, frames, cols), in pref order
+    pm = mask[picks, frames, cols[None, None, :]]
+    first = np.take_along_axis(rank[:, cols], base[:, cols], 0)  # the base's place
+    guests = pm & (np.arange(len(pref))[:, None, None] != first[None])
+    out = out.copy()
+    na = len(add)
+    if na:
+        scale = np.array([blends[j].amount for j in add])
+        extra = np.where(guests[:, :, :na], pv[:, :, :na], 0.0).sum(axis=0)
+        out[:, add] = _clamp(out[:, add] + scale * extra, add)
+    if len(close):
+        full = np.array([blends[j].amount for j in close])
+        r = out[:, close]
+        for p in range(len(pref)):
+            b = np.where(guests[p][:, na:], pv[p][:, na:], 0.0)
+            r = r + b - r * b / full
+        out[:, close] = _clamp(r, close)
+    return out

@@ -9,8 +9,18 @@ the order the deformer applies FAP 49, 48 and 50 in.
 from __future__ import annotations
 
 import numpy as np
+from scipy import sparse
 
 _TINY = 1e-9
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The dot products along the last axis, kept as a length-1 axis (summed column by
+    column: numpy's reduction over a short last axis is several times slower)."""
+    out = a[..., :1] * b[..., :1]
+    for k in range(1, a.shape[-1]):
+        out = out + a[..., k:k + 1] * b[..., k:k + 1]
+    return out
 
 
 def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -77,7 +87,7 @@ def slerp(q1: np.ndarray, q2: np.ndarray, mu: np.ndarray) -> np.ndarray:
     q1 = np.asarray(q1, dtype=float)
     q2 = np.asarray(q2, dtype=float)
     mu = np.asarray(mu, dtype=float)[..., None]
-    cos = np.clip(np.sum(q1 * q2, axis=-1, keepdims=True), -1.0, 1.0)
+    cos = np.clip(_dot(q1, q2), -1.0, 1.0)
     theta = np.arccos(cos)
     sin = np.sin(theta)
     small = sin < _TINY
@@ -85,14 +95,14 @@ def slerp(q1: np.ndarray, q2: np.ndarray, mu: np.ndarray) -> np.ndarray:
     a = np.where(small, 1 - mu, np.sin((1 - mu) * theta) / safe)
     b = np.where(small, mu, np.sin(mu * theta) / safe)
     out = a * q1 + b * q2
-    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+    return out / np.sqrt(_dot(out, out))
 
 
 def log(q: np.ndarray) -> np.ndarray:
     """The logarithm of unit quaternions: (0, axis * half angle)."""
     q = np.asarray(q, dtype=float)
     v = q[..., 1:]
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    n = np.sqrt(_dot(v, v))
     angle = np.arctan2(n, q[..., :1])
     out = np.zeros(q.shape)
     out[..., 1:] = np.where(n > _TINY, v / np.where(n > _TINY, n, 1.0) * angle, v)
@@ -102,7 +112,7 @@ def log(q: np.ndarray) -> np.ndarray:
 def exp(p: np.ndarray) -> np.ndarray:
     """The exponential of pure quaternions (0, v): (cos |v|, sin |v| v / |v|)."""
     v = np.asarray(p, dtype=float)[..., 1:]
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    n = np.sqrt(_dot(v, v))
     out = np.empty(v.shape[:-1] + (4,))
     out[..., :1] = np.cos(n)
     out[..., 1:] = np.where(n > _TINY, np.sin(n) / np.where(n > _TINY, n, 1.0), 1.0) * v
@@ -142,20 +152,47 @@ def squad_path(key_times: np.ndarray, keys: np.ndarray, times: np.ndarray) -> np
     return squad(q[i], s[i], s[i + 1], q[i + 1], mu)
 
 
+def flat_squad_weights(key_times: np.ndarray, times: np.ndarray) -> tuple[np.ndarray,
+                                                                          np.ndarray]:
+    """The small-angle squad as weights on keys: columns (T, 4) and weights (T, 4) with
+    flat_squad_path(key_times, keys, times)[t] = sum_j weights[t, j] keys[columns[t, j]]
+    (it is linear in its keys; a column repeated at the ends carries a zero weight)."""
+    key_times = np.asarray(key_times, dtype=float)
+    n_keys = len(key_times)
+    n = len(times)
+    if n_keys == 1:
+        weights = np.zeros((n, 4))
+        weights[:, 0] = 1.0
+        return np.zeros((n, 4), dtype=np.int64), weights
+    t = np.clip(np.asarray(times, dtype=float), key_times[0], key_times[-1])
+    i = np.clip(np.searchsorted(key_times, t, side="right") - 1, 0, n_keys - 2)
+    mu = (t - key_times[i]) / (key_times[i + 1] - key_times[i])
+    h = 2 * mu * (1 - mu)
+    # path = (1 - h) (lerp of p_i, p_i+1) + h (lerp of s_i, s_i+1), and
+    # s_j = 1.5 p_j - 0.25 p_j+1 - 0.25 p_j-1 (the end keys their own neighbours)
+    c, d = h * (1 - mu), h * mu
+    weights = np.stack([-0.25 * c, (1 - h) * (1 - mu) + 1.5 * c - 0.25 * d,
+                        (1 - h) * mu + 1.5 * d - 0.25 * c, -0.25 * d], axis=1)
+    first, last = i == 0, i == n_keys - 2
+    weights[first, 1] += weights[first, 0]
+    weights[first, 0] = 0.0
+    weights[last, 2] += weights[last, 3]
+    weights[last, 3] = 0.0
+    columns = np.clip(i[:, None] + np.arange(-1, 3)[None, :], 0, n_keys - 1)
+    return columns, weights
+
+
+def flat_squad_matrix(key_times: np.ndarray, times: np.ndarray) -> sparse.csr_array:
+    """The sparse (T, K) matrix M with flat_squad_path(key_times, keys, times) = M @ keys."""
+    columns, weights = flat_squad_weights(key_times, times)
+    n = len(columns)
+    return sparse.csr_array((weights.ravel(), columns.ravel(), np.arange(0, 4 * n + 1, 4)),
+                            shape=(n, len(key_times)))
+
+
 def flat_squad_path(key_times: np.ndarray, keys: np.ndarray, times: np.ndarray) -> np.ndarray:
     """The small-angle limit of :func:`squad_path` on vectors (K, d), such as Euler angles of a
     few degrees: the same construction (6.8) with lerp for slerp and the control points
     s_i = p_i - ((p_i+1 - p_i) + (p_i-1 - p_i)) / 4."""
-    key_times = np.asarray(key_times, dtype=float)
     p = np.asarray(keys, dtype=float)
-    if len(p) == 1:
-        return np.repeat(p, len(times), axis=0)
-    prev = np.concatenate([p[:1], p[:-1]])
-    nxt = np.concatenate([p[1:], p[-1:]])
-    s = p - ((nxt - p) + (prev - p)) / 4
-    t = np.clip(np.asarray(times, dtype=float), key_times[0], key_times[-1])
-    i = np.clip(np.searchsorted(key_times, t, side="right") - 1, 0, len(p) - 2)
-    mu = ((t - key_times[i]) / (key_times[i + 1] - key_times[i]))[:, None]
-    outer = p[i] + (p[i + 1] - p[i]) * mu
-    inner = s[i] + (s[i + 1] - s[i]) * mu
-    return outer + (inner - outer) * (2 * mu * (1 - mu))
+    return np.asarray(flat_squad_matrix(key_times, times) @ p)
