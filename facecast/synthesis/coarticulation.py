@@ -11,6 +11,7 @@ neighbouring vowels lend it, which is how people say "apa".
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -77,7 +78,7 @@ def segments(phonemes: list[TimedPhoneme]) -> list[Segment]:
             row = phoneme_visemes(p.phone)
         except FacecastError as exc:
             raise PhonemeError(f"phoneme {k + 1} ({p.start:g} s): {exc}", k) from None
-        if not (np.isfinite(p.start) and np.isfinite(p.end) and p.end >= p.start >= 0):
+        if not (math.isfinite(p.start) and math.isfinite(p.end) and p.end >= p.start >= 0):
             raise PhonemeError(f"phoneme {k + 1} ({p.phone}): its times {p.start:g}-{p.end:g} "
                                "s must be finite, from 0, end not before start", k)
         if p.start < last_end - 1e-6:

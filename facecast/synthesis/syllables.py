@@ -109,17 +109,44 @@ def is_key(segment: Segment, channel: str) -> bool:
 
 
 def _nucleus(segs: list[Segment], syllable: np.ndarray) -> np.ndarray:
-    """For each segment, the nearest vowel segment of its own syllable (-1: none)."""
-    vowels: dict[int, list[int]] = {}
-    for i, s in enumerate(segs):
-        if s.kind == "vowel":
-            vowels.setdefault(int(syllable[s.phoneme]), []).append(i)
-    out = np.full(len(segs), -1, dtype=np.int64)
-    for i, s in enumerate(segs):
-        own = vowels.get(int(syllable[s.phoneme]))
-        if own:
-            out[i] = min(own, key=lambda j: abs(segs[j].centre - s.centre))
+    """For each segment, the nearest vowel segment of its own syllable (-1: none; the
+    earlier of two equally near)."""
+    n = len(segs)
+    out = np.full(n, -1, dtype=np.int64)
+    if n == 0:
+        return out
+    syl = syllable[np.array([s.phoneme for s in segs])]
+    centre = np.array([s.centre for s in segs])
+    vowel = np.flatnonzero([s.kind == "vowel" for s in segs])
+    if len(vowel) == 0:
+        return out
+    # the vowel segments run in time order, so each syllable's are one stretch of them
+    vs = syl[vowel]
+    lo = np.searchsorted(vs, syl, side="left")
+    hi = np.searchsorted(vs, syl, side="right")
+    has = (hi > lo) & (syl >= 0)
+    vc = centre[vowel]
+    at = np.searchsorted(vc, centre)  # the first vowel not before the centre
+    right = np.clip(at, lo, np.maximum(hi - 1, lo))
+    left = np.clip(at - 1, lo, np.maximum(hi - 1, lo))
+    right = np.minimum(right, len(vowel) - 1)
+    left = np.minimum(left, len(vowel) - 1)
+    pick = np.where(np.abs(vc[left] - centre) <= np.abs(vc[right] - centre), left, right)
+    out[has] = vowel[pick[has]]
     return out
+
+
+def _key_table(segs: list[Segment]) -> dict[str, np.ndarray]:
+    """Per channel, whether each segment is a consonant that specifies it (is_key)."""
+    memo: dict[tuple, tuple[bool, ...]] = {}
+    rows = []
+    for s in segs:
+        sig = (s.kind, s.group, s.arpabet)
+        if sig not in memo:
+            memo[sig] = tuple(s.kind == "consonant" and is_key(s, c) for c in CHANNEL_NAMES)
+        rows.append(memo[sig])
+    table = np.array(rows, dtype=bool).reshape(len(segs), len(CHANNEL_NAMES))
+    return {c: table[:, k] for k, c in enumerate(CHANNEL_NAMES)}
 
 
 def _keyframes(segs: list[Segment], syllable: np.ndarray
@@ -134,9 +161,10 @@ def _keyframes(segs: list[Segment], syllable: np.ndarray
     nucleus = _nucleus(segs, syllable)
     own = np.arange(n)
     edge = np.minimum(PAUSE_EDGE, 0.35 * d)
+    keys = _key_table(segs)
     out = {}
     for channel in CHANNEL_NAMES:
-        key = np.array([s.kind == "consonant" and is_key(s, channel) for s in segs])
+        key = keys[channel]
         before = np.concatenate(([False], key[:-1]))
         after = np.concatenate((key[1:], [False]))
         t1 = np.where(vowel, centre - VOWEL_HOLD * d,

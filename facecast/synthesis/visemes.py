@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import csv
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 from importlib import resources
 
 from facecast.animation.high_level import viseme_derivations, viseme_faps, viseme_targets
@@ -92,6 +92,7 @@ def arpabet_of(phone: str) -> str:
                         "or IPA)")
 
 
+@lru_cache(maxsize=4096)
 def phoneme_visemes(phone: str) -> PhonemeVisemes:
     """The row of a phoneme (ARPAbet or IPA, see arpabet_of)."""
     return phoneme_table()[arpabet_of(phone)]
