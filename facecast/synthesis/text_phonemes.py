@@ -43,7 +43,7 @@ from functools import cache
 from facecast.errors import FileLocatedError, OptionError
 from facecast.synthesis import espeak, lts
 from facecast.synthesis.numbers import NUMBER, number_words
-from facecast.synthesis.phone_set import data_rows, phonemes, vowels
+from facecast.synthesis.phone_set import cmudict_file, data_rows, phonemes, vowels
 from facecast.synthesis.phonemes import SILENCE, TimedPhoneme
 
 #: The rate (words per minute) at which the unscaled duration model speaks running English.
@@ -60,6 +60,9 @@ ABBREVIATIONS = {"mr": "mister", "mrs": "missus", "ms": "miz", "dr": "doctor", "
                  "etc": "et cetera", "no": "number", "mt": "mount"}
 #: Consonants without voice (rule 6).
 VOICELESS = frozenset("P T K CH F TH S SH HH".split())
+
+#: A line of cmudict.dict: the word (not a "word(2)" variant) and its phonemes, to a comment.
+_ENTRY = re.compile(r"^([^\s(]+)[ \t]+([^\n#]*)", re.MULTILINE)
 
 _TOKEN = re.compile(
     r"(?P<number>" + NUMBER.pattern + r")"
@@ -89,17 +92,19 @@ class _Phrase:
 
 
 @cache
-def dictionary() -> dict[str, tuple[str, ...]]:
-    """The CMU pronouncing dictionary: lower-case word -> its first pronunciation."""
-    import cmudict
+def dictionary() -> dict[str, str]:
+    """The CMU pronouncing dictionary (read once a process): lower-case word -> its first
+    pronunciation, as the file spells it (phonemes between spaces; :func:`lookup` splits)."""
+    text = cmudict_file("cmudict.dict").read_bytes().decode("utf-8", "replace")
+    # "word PH O N Z # comment"; variants are "word(2) ..." and are left out
+    entries = _ENTRY.findall(text)
+    return dict(reversed(entries))  # the first of a repeated word wins
 
-    out: dict[str, tuple[str, ...]] = {}
-    with cmudict.dict_stream() as stream:
-        for raw in stream.read().decode("utf-8", "replace").splitlines():
-            line = raw.split("#", 1)[0].split()
-            if len(line) > 1 and not line[0].endswith(")"):
-                out.setdefault(line[0], tuple(line[1:]))
-    return out
+
+def lookup(word: str) -> tuple[str, ...] | None:
+    """The first pronunciation of a lower-case word in the CMU dictionary, or None."""
+    spelled = dictionary().get(word)
+    return tuple(spelled.split()) if spelled is not None and spelled.strip() else None
 
 
 @cache
@@ -123,17 +128,19 @@ def _plural(phones: tuple[str, ...]) -> list[str]:
 
 
 def _known(word: str) -> list[str] | None:
-    lexicon = dictionary()
     low = word.lower().replace("’", "'")
-    if low in lexicon:
-        return list(lexicon[low])
+    phones = lookup(low)
+    if phones is not None:
+        return list(phones)
     for suffix in ("'s", "s'", "s"):
         stem = low[: -len(suffix)]
-        if low.endswith(suffix) and stem in lexicon and (suffix != "s" or len(stem) > 2):
-            return _plural(lexicon[stem])
-    if word.isupper() and word.isalpha() and len(word) <= 5 \
-            and all(c.lower() in lexicon for c in word):
-        return [p for c in word for p in lexicon[c.lower()]]
+        if low.endswith(suffix) and (suffix != "s" or len(stem) > 2) \
+                and (found := lookup(stem)) is not None:
+            return _plural(found)
+    if word.isupper() and word.isalpha() and len(word) <= 5:
+        letters = [lookup(c.lower()) for c in word]
+        if all(p is not None for p in letters):
+            return [p for one in letters if one is not None for p in one]
     return None
 
 
@@ -193,38 +200,6 @@ def _phrases(text: str, use_espeak: bool | None) -> list[_Phrase]:
     return [p for p in phrases if p.words]
 
 
-def _rule_factor(phones: list[str], at: int, final_syllable: bool, final_coda: bool) -> float:
-    phone = phones[at]
-    base = phone.rstrip("012")
-    nuclei = [k for k, p in enumerate(phones) if p.rstrip("012") in vowels()]
-    factor = 1.0
-    if base in vowels():
-        stress = phone[-1] if phone[-1] in "012" else "1"
-        if not final_syllable:
-            factor *= 0.6
-        if nuclei and at != nuclei[-1]:
-            factor *= 0.85
-        if len(nuclei) > 1:
-            factor *= 0.8
-        factor *= {"0": 0.5, "2": 0.75}.get(stress, 1.0)
-        after = [p for p in phones[at + 1:] if p.rstrip("012") not in vowels()]
-        nxt = phones[at + 1].rstrip("012") if at + 1 < len(phones) else None
-        if after and nxt in VOICELESS:
-            factor *= 0.7
-    else:
-        if at > 0:
-            factor *= 0.85
-        later = [p for p in phones[at + 1:] if p.rstrip("012") in vowels()]
-        if later and later[0][-1:] == "0":
-            factor *= 0.7
-        neighbours = [phones[k].rstrip("012") for k in (at - 1, at + 1) if 0 <= k < len(phones)]
-        if any(n not in vowels() for n in neighbours):
-            factor *= 0.7
-        if final_coda:
-            factor *= 1.4
-    return factor
-
-
 def phoneme_seconds(phone: str, factor: float) -> float:
     """Klatt's DUR = MIN + (INH - MIN) x factor for one phoneme, in seconds (model rate)."""
     table = durations()
@@ -232,6 +207,49 @@ def phoneme_seconds(phone: str, factor: float) -> float:
     key = f"{base}0" if phone.endswith("0") and f"{base}0" in table else base
     inherent, minimum = table[key]
     return minimum + (inherent - minimum) * factor
+
+
+def word_seconds(phones: tuple[str, ...] | list[str], last_word: bool) -> list[float]:
+    """The model-rate duration of each phoneme of a word (ARPAbet phonemes of the set), the
+    phrase's last word or not: Klatt's DUR with the factors of the rules above."""
+    vowel_set = vowels()
+    bases = [p.rstrip("012") for p in phones]
+    is_vowel = [b in vowel_set for b in bases]
+    n = len(phones)
+    nuclei = [i for i in range(n) if is_vowel[i]]
+    last_nucleus = nuclei[-1] if nuclei else -1
+    # the stress digit of the first vowel after each place ('' where none follows)
+    next_vowel_stress = [""] * n
+    following = ""
+    for i in range(n - 1, -1, -1):
+        next_vowel_stress[i] = following
+        if is_vowel[i]:
+            following = phones[i][-1:] or "1"
+    out = []
+    for at, phone in enumerate(phones):
+        factor = 1.0
+        if is_vowel[at]:
+            stress = phone[-1] if phone[-1] in "012" else "1"
+            if not (last_word and at >= last_nucleus):  # rule 1
+                factor *= 0.6
+            if at != last_nucleus:  # rule 2
+                factor *= 0.85
+            if len(nuclei) > 1:  # rule 3
+                factor *= 0.8
+            factor *= {"0": 0.5, "2": 0.75}.get(stress, 1.0)  # rule 5
+            if at + 1 < n and bases[at + 1] in VOICELESS:  # rule 6
+                factor *= 0.7
+        else:
+            if at > 0:  # rule 4
+                factor *= 0.85
+            if next_vowel_stress[at] == "0":  # rule 5
+                factor *= 0.7
+            if (at > 0 and not is_vowel[at - 1]) or (at + 1 < n and not is_vowel[at + 1]):
+                factor *= 0.7  # rule 7
+            if last_word and at > last_nucleus >= 0:  # rule 8
+                factor *= 1.4
+        out.append(phoneme_seconds(phone, factor))
+    return out
 
 
 def text_phonemes(text: str, rate_wpm: float = 165.0, *, use_espeak: bool | None = None
@@ -261,17 +279,14 @@ def text_phonemes(text: str, rate_wpm: float = 165.0, *, use_espeak: bool | None
     add(SILENCE, table["start"], None)
     for number, phrase in enumerate(phrases):
         for k, word in enumerate(phrase.words):
-            last_word = k == len(phrase.words) - 1
-            nuclei = [i for i, p in enumerate(word.phones) if p.rstrip("012") in vowels()]
-            last_nucleus = nuclei[-1] if nuclei else -1
-            for at, phone in enumerate(word.phones):
+            phones = tuple(word.phones)
+            for phone in phones:
                 if phone.rstrip("012") not in phonemes():
                     raise TextError(f"word {word.spoken!r}: phoneme {phone!r} outside the "
                                     "ARPAbet set")
-                final_syllable = last_word and at >= last_nucleus
-                coda = last_word and at > last_nucleus >= 0
-                factor = _rule_factor(word.phones, at, final_syllable, coda)
-                add(phone, phoneme_seconds(phone, factor), word.spoken)
+            for phone, seconds in zip(phones, word_seconds(phones, k == len(phrase.words) - 1),
+                                      strict=True):
+                add(phone, seconds, word.spoken)
         last = number == len(phrases) - 1
         pause = max(phrase.pause, table["end"]) if last else phrase.pause
         if pause > 0:
