@@ -14,9 +14,10 @@ from scipy import stats
 
 from facecast.codec.fba import decode_fba, encode_fba
 from facecast.errors import FacecastError
+from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import QUANT_STEPS
 from facecast.synthesis.gaze import gaze_track
-from facecast.synthesis.saccades import saccade_schedule
+from facecast.synthesis.saccades import HEAD_TURN_DEG, saccade_schedule
 
 #: 1 degree in angle units (1e-5 rad), and the chapter's video rate (its intervals are frames
 #: of it).
@@ -332,6 +333,82 @@ def test_talking_spans_switch_the_mode():
     # Gaussian's 237.5 frames
     assert np.mean([s.hold for s in early]) * 30 < 180
     assert np.mean([s.hold for s in late]) * 30 > 200
+
+
+def turning_head(seconds: float, fps: float, at: float, yaw: float, pitch: float = 0.0,
+                 over: float = 0.4, sway: float = 0.0) -> FapSequence:
+    """A head track (FAP 48-50): still (or swaying: a 1.3 Hz nod of ``sway`` degrees and a
+    0.4 Hz sway of half that in yaw), turning by ``yaw`` and ``pitch`` degrees (FAP signs:
+    yaw positive to the face's left, pitch positive down) over ``over`` seconds from ``at``,
+    then held."""
+    t = np.arange(int(round(seconds * fps))) / fps
+    share = np.clip((t - at) / over, 0.0, 1.0)
+    values = np.zeros((len(t), 68))
+    values[:, 48] = (yaw * share + 0.5 * sway * np.sin(2 * np.pi * 0.4 * t)) * DEG_AU
+    values[:, 47] = (pitch * share + sway * np.sin(2 * np.pi * 1.3 * t)) * DEG_AU
+    mask = np.zeros((len(t), 68), dtype=bool)
+    mask[:, 47:50] = True
+    return FapSequence(np.round(values), mask, fps, "turning head")
+
+
+@pytest.mark.parametrize("yaw, pitch", [(20.0, 0.0), (-20.0, 0.0), (-12.0, 15.0)])
+def test_the_saccade_after_a_head_turn_goes_the_heads_way(yaw, pitch):
+    """The attention monitor (ch. 4): when the head turns past the threshold the next shift
+    of gaze goes the head's way, not the direction table's. Measured on the eyes' FAPs: the
+    first shift away, after a turn at 2-2.4 s, has eyeball yaw (FAP 23) of the head yaw's
+    sign and points the way the head turned (a look to the person's left is a turn to the
+    face's left: both FAPs positive)."""
+    head = turning_head(20.0, 25.0, 2.0, yaw, pitch)
+    want = np.degrees(np.arctan2(-pitch, -yaw)) % 360
+    for seed in range(12):
+        seq = gaze_track("listening", 20.0, 100.0, rng=np.random.default_rng(seed), head=head)
+        m = measure(seq)
+        assert m["from_mutual"][0] and m["start"][0] > 2.4  # the first shift, after the turn
+        k = int(round(m["end"][0] * seq.fps)) + 1
+        assert np.sign(seq.values[k, 22]) == np.sign(yaw)  # FAP 23 the way of FAP 49
+        if pitch:
+            assert np.sign(seq.values[k, 24]) == np.sign(pitch)  # FAP 25 the way of FAP 48
+        assert abs((m["direction"][0] - want + 180) % 360 - 180) < 1.0
+
+
+def test_without_a_turn_the_head_changes_nothing():
+    """A head that nods and sways but never turns its yaw HEAD_TURN_DEG leaves the gaze to
+    the chapter's tables (the same seed gives the same eyes as with no head: the direction,
+    magnitude and interval statistics tested above); a turn just under the threshold too."""
+    assert HEAD_TURN_DEG >= 10.0  # "past a threshold": more than the beats of speech
+    for head in (turning_head(120.0, 25.0, 1.0, 0.0, sway=9.0),
+                 turning_head(120.0, 25.0, 30.0, 0.9 * HEAD_TURN_DEG, 5.0)):
+        with_head = gaze_track("talking", 120.0, 25.0, rng=np.random.default_rng(8), head=head)
+        alone = gaze_track("talking", 120.0, 25.0, rng=np.random.default_rng(8))
+        assert with_head == alone
+
+
+def test_say_turns_the_eyes_with_a_turning_head(monkeypatch):
+    """In ``say`` the eyes are given the head: with a head that turns 25 deg to the face's
+    left at 1 s, the gaze in space (eye in head, FAP 23, plus the head, FAP 49) moves to the
+    left at the first shift away after it."""
+    from facecast.synthesis import head as head_module
+    from facecast.synthesis.talk import talking_face
+
+    def fake_head(seconds, fps=25.0, **_):
+        return turning_head(seconds, fps, 1.0, 25.0)
+
+    monkeypatch.setattr(head_module, "head_track", fake_head)
+    text = ("Well, I was thinking that we could walk to the river and sit there for a while. "
+            "Then we could go on to the bridge, and look at the boats, and come back by six.")
+    checked = 0
+    for seed in range(8):
+        seq = talking_face(text, seed=seed).sequence
+        gaze = (seq.values[:, 22] + seq.values[:, 48]) / DEG_AU  # eye in space, FAP 23 sign
+        moves = np.flatnonzero(np.abs(np.diff(gaze)) > 0.05)
+        if len(moves) == 0 or moves[0] < 1.5 * seq.fps:
+            continue  # no shift, or one before the turn ended: not the case under test
+        assert abs(gaze[moves[0]]) < 0.05  # the first shift leaves mutual gaze
+        # on its way out (a shift and its return run along one line): positive FAP 23, to
+        # the person's left, as the head turned
+        assert gaze[moves[0] + 1] > 0.05
+        checked += 1
+    assert checked >= 3
 
 
 def test_bad_arguments_are_refused():

@@ -15,6 +15,7 @@ from facecast.mpeg4.faps import NUM_FAPS
 from facecast.mpeg4.fapu import AU_RADIANS
 from facecast.synthesis.blinks import blink_schedule, closure
 from facecast.synthesis.saccades import (
+    HeadPath,
     check_fps,
     gaze_mode,
     gaze_positions,
@@ -59,16 +60,26 @@ def gaze_faps(xy_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return -xy[:, 0] * AU_PER_DEGREE, -xy[:, 1] * AU_PER_DEGREE
 
 
+def head_path(head: FapSequence) -> HeadPath:
+    """The head's yaw (FAP 49) and pitch (FAP 48) of a track, in degrees, for the gaze's
+    attention monitor (frames where a FAP is absent count as the neutral)."""
+    deg = np.where(head.mask[:, [48, 47]], head.values[:, [48, 47]], 0.0) / AU_PER_DEGREE
+    return HeadPath(np.asarray(head.times, dtype=float), deg[:, 0], deg[:, 1])
+
+
 def gaze_track(mode: str, seconds: float, fps: float = 25.0,
                rng: np.random.Generator | None = None,
-               talking: list[tuple[float, float]] | None = None) -> FapSequence:
+               talking: list[tuple[float, float]] | None = None,
+               head: FapSequence | None = None) -> FapSequence:
     """``seconds`` of eye animation in ``mode`` (talking, listening or thinking; inside the
     ``talking`` spans, when given, talking): saccades on FAP 23-26, the lids following the
-    gaze and blinking on FAP 19-22."""
+    gaze and blinking on FAP 19-22; given the ``head`` track (FAP 48-49), a saccade after a
+    head turn goes the head's way."""
     gaze_mode(mode)
     fps = check_fps(fps)
     rng = rng if rng is not None else np.random.default_rng()
-    plan = saccade_schedule(mode, seconds, rng, talking)
+    plan = saccade_schedule(mode, seconds, rng, talking,
+                            head_path(head) if head is not None else None)
     n = int(round(float(seconds) * fps))
     times = np.arange(n) / fps
     xy = gaze_positions(plan, times)

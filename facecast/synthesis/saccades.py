@@ -44,6 +44,17 @@ DIRECTION_JITTER_DEG = 15.0
 
 MUTUAL, AWAY = "mutual", "away"
 
+#: The attention monitor's head turn (design; the chapter names the rule, "follow the head
+#: when it turns past a threshold", but gives no figure): the head has turned when its yaw
+#: has moved HEAD_TURN_DEG or more from where it was when the gaze last landed; the saccade
+#: away from mutual gaze that ends that hold then goes the way the head turned, not the
+#: table's way. Why yaw, and why 10 deg: the eyes hold the gaze against the head (the
+#: vestibulo-ocular reflex), so after such a turn they sit 10 deg off centre in the orbit,
+#: two thirds of the 15 deg within which the chapter's saccades stay (bigger shifts recruit
+#: the head); nods (pitch) are the beats of speech, which the reflex rides out; and the
+#: chapter's yaw (Psi 0.9-3.7 deg) makes 10 deg a turn, not a beat.
+HEAD_TURN_DEG = 10.0
+
 
 def _table(name: str) -> list[dict[str, str]]:
     text = resources.files("facecast.synthesis").joinpath("data", f"{name}.csv").read_text(
@@ -212,6 +223,35 @@ class Saccade:
     mode: str
     kind: str  # "away" (leaving mutual gaze) or "return" (back to it)
     hold: float  # seconds the gaze held still before this saccade
+    follows_head: bool = False  # its direction is the head's turn, not the table's draw
+
+
+@dataclass(frozen=True)
+class HeadPath:
+    """The head's yaw and pitch over time, for the attention monitor: degrees with the FAP
+    signs (yaw, FAP 49, positive toward the face's left; pitch, FAP 48, positive down)."""
+
+    times: np.ndarray
+    yaw: np.ndarray
+    pitch: np.ndarray
+
+    def turned(self, start: float, end: float) -> float | None:
+        """The direction (deg, 0 = the person's right, 90 = up) the head turned between
+        ``start`` and ``end`` seconds, if its yaw moved HEAD_TURN_DEG or more from where it
+        was at ``start`` (the direction of its yaw and pitch change at the furthest yaw),
+        else None."""
+        if len(self.times) == 0 or end < start:
+            return None
+        inside = (self.times > start) & (self.times < end)
+        at = np.concatenate([[start], self.times[inside], [end]])
+        yaw = np.interp(at, self.times, self.yaw) - np.interp(start, self.times, self.yaw)
+        far = int(np.argmax(np.abs(yaw)))
+        if abs(yaw[far]) < HEAD_TURN_DEG:
+            return None
+        pitch = np.interp(at[far], self.times, self.pitch) - np.interp(start, self.times,
+                                                                       self.pitch)
+        # a turn to the face's left (yaw up) is a look to the person's left (x down)
+        return float(np.degrees(np.arctan2(-pitch, -yaw[far])) % 360.0)
 
 
 def mode_at(mode: str, talking: list[tuple[float, float]] | None, t: float) -> str:
@@ -268,10 +308,12 @@ class _Draws:
 
 
 def saccade_schedule(mode: str, seconds: float, rng: np.random.Generator | None = None,
-                     talking: list[tuple[float, float]] | None = None) -> list[Saccade]:
+                     talking: list[tuple[float, float]] | None = None,
+                     head: HeadPath | None = None) -> list[Saccade]:
     """The saccades of ``seconds`` of gaze: the attention monitor alternates mutual gaze and
     gaze away (starting in mutual gaze), the parameter generator draws each shift's magnitude,
-    direction, duration and the hold before the next."""
+    direction, duration and the hold before the next; with the ``head``'s motion, a shift
+    away after the head turned (HEAD_TURN_DEG) in the hold before it goes the head's way."""
     seconds = float(seconds)
     if not (np.isfinite(seconds) and seconds >= 0):
         raise OptionError("seconds", "must be a duration of 0 or more", f"{seconds:g}")
@@ -287,9 +329,13 @@ def saccade_schedule(mode: str, seconds: float, rng: np.random.Generator | None 
         onset = t + hold
         if onset >= seconds:
             return out
+        follows = False
         if state == MUTUAL:
             a = draws.next(here, "magnitude")
-            phi = draws.next(here, "direction")
+            phi = draws.next(here, "direction")  # drawn either way: the same seed, same plan
+            turned = head.turned(t, onset) if head is not None else None
+            if turned is not None:
+                phi, follows = turned, True
             end = (a * np.cos(np.radians(phi)), a * np.sin(np.radians(phi)))
             kind, state = AWAY, AWAY
         else:
@@ -297,7 +343,7 @@ def saccade_schedule(mode: str, seconds: float, rng: np.random.Generator | None 
             phi = float(np.degrees(np.arctan2(-pos[1], -pos[0])) % 360.0)
             end, kind, state = (0.0, 0.0), "return", MUTUAL
         d = float(duration(a))
-        out.append(Saccade(onset, d, pos, end, a, phi, here.name, kind, hold))
+        out.append(Saccade(onset, d, pos, end, a, phi, here.name, kind, hold, follows))
         t, pos = onset + d, end
 
 
@@ -340,7 +386,7 @@ def check_fps(fps: float) -> float:
     return fps
 
 
-__all__ = ["AWAY", "CHAPTER_FPS", "CURVES", "GAZE_MODES", "MUTUAL", "GazeMode",
-           "IntervalModel", "Saccade", "check_fps", "check_spans", "directions", "duration",
-           "gaze_mode", "gaze_positions", "magnitudes", "mode_at", "modes_at", "saccade_schedule",
-           "schedule_arrays", "travelled"]
+__all__ = ["AWAY", "CHAPTER_FPS", "CURVES", "GAZE_MODES", "HEAD_TURN_DEG", "MUTUAL", "GazeMode",
+           "HeadPath", "IntervalModel", "Saccade", "check_fps", "check_spans", "directions",
+           "duration", "gaze_mode", "gaze_positions", "magnitudes", "mode_at", "modes_at",
+           "saccade_schedule", "schedule_arrays", "travelled"]

@@ -11,6 +11,9 @@ installed (so the lips follow the sound it speaks), else from the text
 (:mod:`facecast.synthesis.text_phonemes`). The gaze runs in ``talking`` mode while the
 phonemes are speech and in ``listening`` mode in the pauses; the head follows the audio's
 prosody when there is audio, else the text's phrasing.
+The head is made before the eyes, which are given it: a saccade away from mutual gaze just
+after the head turned past a threshold goes the head's way (the attention monitor,
+:data:`facecast.synthesis.saccades.HEAD_TURN_DEG`).
 The tracks are mixed by region ownership (:func:`facecast.synthesis.mixing.mix`): speech owns
 the mouth and jaw, the expressions the brows and cheeks, the gaze the eyes, the head the head;
 then the eyes counter-rotate against the head (:func:`counter_rotate`), so the gaze holds.
@@ -95,17 +98,23 @@ def talking_face(text: str, fps: float = 25.0, rate_wpm: float = 165.0,
     tracks = [speech_track(phonemes, fps, seconds)]
     if events:
         tracks.append(expression_track(events, seconds, fps))
-    tracks.append(gaze_track("listening", seconds, fps, rng, talking=speaking_spans(phonemes)))
-    with tempfile.TemporaryDirectory(prefix="facecast-say-") as folder:
-        wav = None
-        if sound is not None:  # the prosody reader (Praat) takes a file
-            wav = os.path.join(folder, "speech.wav")
+    gaze_rng, head_rng = rng.spawn(2)
+    if sound is None:
+        head = head_track(seconds, fps, emotion=dominant_emotion(events), phonemes=phonemes,
+                          rng=head_rng)
+    else:
+        with tempfile.TemporaryDirectory(prefix="facecast-say-") as folder:
+            wav = os.path.join(folder, "speech.wav")  # the prosody reader (Praat) takes a file
             with open(wav, "wb") as handle:
                 handle.write(sound)
-        tracks.append(head_track(seconds, fps, emotion=dominant_emotion(events), wav_path=wav,
-                                 phonemes=phonemes, rng=rng))
+            head = head_track(seconds, fps, emotion=dominant_emotion(events), wav_path=wav,
+                              phonemes=phonemes, rng=head_rng)
+    # the eyes know the head: a saccade after a head turn goes the head's way
+    tracks.append(gaze_track("listening", seconds, fps, gaze_rng,
+                             talking=speaking_spans(phonemes), head=head))
+    tracks.append(head)
     n = min(t.n_frames for t in tracks)
-    mixed = counter_rotate(mix([t[:n] for t in tracks]))
+    mixed = counter_rotate(mix([t if t.n_frames == n else t[:n] for t in tracks]))
     mixed.name = name or "facecast say"
     return Talk(mixed, phonemes, sound)
 
