@@ -180,12 +180,18 @@ def from_phonemes(phonemes: list[TimedPhoneme], seconds: float | None = None,
     phones = [phonemes[i] for i in order]
     starts = starts[order]
     ends = np.array([p.end for p in phones])
-    level = np.array([_level(p) for p in phones])
-    accent = np.array([p.phone.endswith("1") and p.base in _VOWELS for p in phones])
+    kinds = {}  # (level, accent, voiced) of each phoneme label, found once a label
+    for p in phones:
+        if p.phone not in kinds:
+            kinds[p.phone] = (_level(p), p.phone.endswith("1") and p.base in _VOWELS,
+                              p.base in _VOICED)
+    level, accent, is_voiced = (np.array(c) for c in
+                                zip(*(kinds[p.phone] for p in phones), strict=True))
+    accent = accent.astype(bool)
     i = np.searchsorted(starts, times, side="right") - 1
     inside = (i >= 0) & (times < ends[np.clip(i, 0, None)])
     energy = np.where(inside, level[np.clip(i, 0, None)], 0.0)
-    voiced = inside & np.array([p.base in _VOICED for p in phones])[np.clip(i, 0, None)]
+    voiced = inside & is_voiced.astype(bool)[np.clip(i, 0, None)]
     silent = energy <= 0.0
     phrases = _phrases_from(silent, fps)
     f0 = np.zeros(n)
@@ -193,11 +199,12 @@ def from_phonemes(phonemes: list[TimedPhoneme], seconds: float | None = None,
         at = (times >= a) & (times < b)
         f0[at] = 1.0 - (times[at] - a) / max(b - a, 1e-9)
     reach = int(np.ceil(0.3 * fps))
-    for p in (q for q, is_acc in zip(phones, accent, strict=True) if is_acc):
-        mid = (p.start + p.end) / 2  # an accent bump of 80 ms sd on the stressed vowel
-        k = int(mid * fps)
-        part = slice(max(k - reach, 0), min(k + reach, n))
-        f0[part] += 0.6 * np.exp(-0.5 * ((times[part] - mid) / 0.08) ** 2)
+    # an accent bump of 80 ms sd on each stressed vowel, over the samples within reach
+    mid = (starts[accent] + ends[accent]) / 2
+    k = (mid * fps).astype(np.int64)
+    for j in range(len(mid)):
+        part = slice(max(k[j] - reach, 0), min(k[j] + reach, n))
+        f0[part] += 0.6 * np.exp(-0.5 * ((times[part] - mid[j]) / 0.08) ** 2)
     f0 = _smooth(_fill_unvoiced(f0, voiced | ~silent), 5)
     return Prosody(fps, f0, _smooth(energy, 5), voiced, phrases)
 

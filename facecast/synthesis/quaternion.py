@@ -63,11 +63,12 @@ def to_matrix(q: np.ndarray) -> np.ndarray:
 
 
 def to_euler(q: np.ndarray) -> np.ndarray:
-    """(pitch, yaw, roll) angles (..., 3), radians, of unit quaternions."""
-    r = to_matrix(q)
-    pitch = np.arcsin(np.clip(-r[..., 1, 2], -1.0, 1.0))
-    yaw = np.arctan2(r[..., 0, 2], r[..., 2, 2])
-    roll = np.arctan2(r[..., 1, 0], r[..., 1, 1])
+    """(pitch, yaw, roll) angles (..., 3), radians, of unit quaternions (from the entries of
+    :func:`to_matrix` it needs: R12, R02, R22, R10, R11)."""
+    w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+    pitch = np.arcsin(np.clip(-2 * (y * z - w * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (x * z + w * y), 1 - 2 * (x * x + y * y))
+    roll = np.arctan2(2 * (x * y + w * z), 1 - 2 * (x * x + z * z))
     return np.stack([pitch, yaw, roll], axis=-1)
 
 
@@ -86,9 +87,16 @@ def slerp(q1: np.ndarray, q2: np.ndarray, mu: np.ndarray) -> np.ndarray:
     sin(theta), cos(theta) = q1 . q2 (linear where theta is tiny)."""
     q1 = np.asarray(q1, dtype=float)
     q2 = np.asarray(q2, dtype=float)
+    return _slerp(q1, q2, mu, _angle(q1, q2))
+
+
+def _angle(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """theta with cos(theta) = q1 . q2, kept as a length-1 last axis."""
+    return np.arccos(np.clip(_dot(q1, q2), -1.0, 1.0))
+
+
+def _slerp(q1: np.ndarray, q2: np.ndarray, mu: np.ndarray, theta: np.ndarray) -> np.ndarray:
     mu = np.asarray(mu, dtype=float)[..., None]
-    cos = np.clip(_dot(q1, q2), -1.0, 1.0)
-    theta = np.arccos(cos)
     sin = np.sin(theta)
     small = sin < _TINY
     safe = np.where(small, 1.0, sin)
@@ -149,7 +157,10 @@ def squad_path(key_times: np.ndarray, keys: np.ndarray, times: np.ndarray) -> np
     t = np.clip(np.asarray(times, dtype=float), key_times[0], key_times[-1])
     i = np.clip(np.searchsorted(key_times, t, side="right") - 1, 0, len(q) - 2)
     mu = (t - key_times[i]) / (key_times[i + 1] - key_times[i])
-    return squad(q[i], s[i], s[i + 1], q[i + 1], mu)
+    # squad (6.8), with the inner slerps' angles found once per key interval
+    outer = _slerp(q[i], q[i + 1], mu, _angle(q[:-1], q[1:])[i])
+    inner = _slerp(s[i], s[i + 1], mu, _angle(s[:-1], s[1:])[i])
+    return slerp(outer, inner, 2 * mu * (1 - mu))
 
 
 def flat_squad_weights(key_times: np.ndarray, times: np.ndarray) -> tuple[np.ndarray,
