@@ -44,10 +44,11 @@ def _first(frames, name: str) -> np.ndarray:
 def capture_video(source: VideoSource, *, markers: bool = False,
                   layout: DotLayout | None = None, bar: Any = None,
                   name: str = "facecast capture video",
-                  limit: int | None = None) -> VideoCapture:
+                  limit: int | None = None, **dot_options: Any) -> VideoCapture:
     """FAPs of a video of a performer who starts neutral and facing the camera: marker-less,
-    or from painted dots (``markers``, placed by ``layout``); ``bar`` (a progress bar) is
-    advanced once a frame; ``limit`` caps the frames read."""
+    or from painted dots (``markers``, placed by ``layout``; ``dot_options``: the hiccups,
+    slides and gaps steps of :func:`facecast.capture.video.dots.track_dots`); ``bar`` (a
+    progress bar) is advanced once a frame; ``limit`` caps the frames read."""
     import cv2
 
     frames = source.frames(limit)
@@ -60,7 +61,8 @@ def capture_video(source: VideoSource, *, markers: bool = False,
     if markers:
         from facecast.capture.video.dots import track_dots
 
-        return track_dots(source, first, frames, box, layout, bar=bar, name=name)
+        return track_dots(source, first, frames, box, layout, bar=bar, name=name,
+                          **dot_options)
     try:
         layout_ = find_layout(first, box)
     except LayoutError as exc:

@@ -13,9 +13,13 @@
   lids of a shut eye) are left out: those dots are lost in that frame, not misplaced.
 - Each later frame's blobs are assigned one-to-one to the dots' last positions; a dot with
   no blob within :data:`MAX_STEP_SHARE` of the smallest dot spacing is lost in that frame.
-- The rigid (stab) dots give a similarity per frame (cv2.estimateAffinePartial2D): its angle
-  is the head's roll (FAP 50); every dot is mapped back onto the first frame by it. Fewer
-  than 3 rigid dots seen: the frame is lost.
+- The rigid (stab) dots give a similarity per frame (least squares,
+  :func:`facecast.capture.video.detect2d.fit_similarity`): its angle is the head's roll
+  (FAP 50); every dot is mapped back onto the first frame by it. Fewer than 3 rigid dots
+  seen: the frame is lost.
+- Then the marker pipeline's checks in the picture plane
+  (:mod:`facecast.capture.video.detect2d`): hiccups and slides of the face against the rigid
+  dots, found and corrected, and short gaps filled.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from facecast.capture.solve import MAX_GAP_SECONDS
+from facecast.capture.video.detect2d import apply, check_dots, fit_similarity
 from facecast.capture.video.result import VideoCapture
 from facecast.capture.video.source import VideoInputError, VideoSource
 from facecast.errors import FileLocatedError
@@ -56,10 +62,12 @@ class DotLayout:
         return self.points + self.stab
 
 
-#: Lips, chin, lids, brows on the face; eye corners and the nose's base as the rigid dots.
+#: Lips, chin, lids, brows on the face, and three reference dots on the hairline (the
+#: face's pose against the rigid dots: hiccups and slides, detect2d.py); eye corners and the
+#: nose's base as the rigid dots.
 DEFAULT_LAYOUT = DotLayout(
     ("2.1", "2.4", "2.5", "8.1", "8.2", "3.1", "3.2", "3.3", "3.4", "4.1", "4.2", "4.5",
-     "4.6"),
+     "4.6", "11.1", "11.2", "11.3"),
     ("3.7", "3.8", "3.11", "3.12", "9.15"))
 
 
@@ -164,11 +172,12 @@ def reference_points(layout: DotLayout) -> dict[str, np.ndarray]:
 
 def track_dots(source: VideoSource, first: np.ndarray, frames: Iterable[np.ndarray],
                box: tuple[int, int, int, int], layout: DotLayout | None = None, *,
-               bar: Any = None, name: str = "facecast capture video") -> VideoCapture:
-    """A dot capture of a video: its first frame (where ``box`` is the face) and the rest."""
+               bar: Any = None, name: str = "facecast capture video", hiccups: str = "fix",
+               slides: str = "fix", max_gap_seconds: float = MAX_GAP_SECONDS) -> VideoCapture:
+    """A dot capture of a video: its first frame (where ``box`` is the face) and the rest;
+    hiccups and slides ``fix``, ``report`` or ``off``, gaps up to ``max_gap_seconds``
+    filled (:mod:`facecast.capture.video.detect2d`)."""
     from scipy.optimize import linear_sum_assignment
-
-    from facecast.capture.video.solve2d import solve_points
 
     layout = layout or DEFAULT_LAYOUT
     blobs, areas = find_dots(first, box)
@@ -198,23 +207,42 @@ def track_dots(source: VideoSource, first: np.ndarray, frames: Iterable[np.ndarr
         raw.append(here)
         if bar is not None:
             bar.update(1)
-    raw_ = np.array(raw)  # (F, D, 2)
-    n = len(raw_)
-    stab = [names.index(fp) for fp in layout.stab]
-    ref = raw_[0, stab]
-    stabilised = np.full_like(raw_, np.nan)
-    rolls = np.full(n, np.nan)
-    conf = np.zeros(n)
-    for k in range(n):
-        seen = np.isfinite(raw_[k, stab]).all(axis=1)
-        conf[k] = np.isfinite(raw_[k]).all(axis=1).mean()
-        if seen.sum() < 3:
-            continue
-        a = similarity(raw_[k, stab][seen], ref[seen])
-        rolls[k] = float(np.arctan2(a[1, 0], a[0, 0]))
-        stabilised[k] = raw_[k] @ a[:, :2].T + a[:, 2]
-    tracks = {fp: stabilised[:, i] for i, fp in enumerate(names)}
-    seq, fapu, faps = solve_points(tracks, rolls, source.fps, name=name)
     h, w = first.shape[:2]
-    return VideoCapture(seq, fapu, conf, ~np.isfinite(rolls), tracks, faps, "dots", box, (w, h),
-                        [f"{len(names)} dots ({len(layout.stab)} rigid) from {layout.source}"])
+    return solve_dots(np.array(raw), layout, source.fps, box, (w, h), name=name,
+                      hiccups=hiccups, slides=slides, max_gap_seconds=max_gap_seconds)
+
+
+def solve_dots(raw: np.ndarray, layout: DotLayout, fps: float, box: tuple[int, int, int, int],
+               size: tuple[int, int], *, name: str = "facecast capture video",
+               hiccups: str = "fix", slides: str = "fix",
+               max_gap_seconds: float = MAX_GAP_SECONDS) -> VideoCapture:
+    """The capture of dot tracks (F, D, 2: picture pixels, the layout's order, NaN where not
+    found; the first frame neutral): stabilised, checked (detect2d.py), solved to FAPs."""
+    from facecast.capture.video.solve2d import neutral_fapu, solve_points
+
+    names = layout.all
+    stab = [names.index(fp) for fp in layout.stab]
+    maps = stab_maps(raw, stab)
+    stabilised = apply(maps, raw)
+    conf = np.isfinite(raw).all(axis=2).mean(axis=1)
+    fapu = neutral_fapu({fp: raw[0, i] for i, fp in enumerate(names)})
+    checked = check_dots(stabilised, maps, names, layout.stab, fps, fapu.ES * 1024,
+                         hiccups=hiccups, slides=slides,
+                         max_gap=max(1, round(max_gap_seconds * fps))
+                         if max_gap_seconds > 0 else 0)
+    tracks = {fp: checked.tracks[:, i] for i, fp in enumerate(names)}
+    rolls = np.arctan2(checked.maps[:, 1, 0], checked.maps[:, 0, 0])
+    seq, fapu, faps = solve_points(tracks, rolls, fps, name=name)
+    return VideoCapture(seq, fapu, conf, ~np.isfinite(rolls), tracks, faps, "dots", box, size,
+                        [f"{len(names)} dots ({len(layout.stab)} rigid) from {layout.source}",
+                         *checked.notes],
+                        events=checked.events, gaps=checked.gaps, pose=checked.pose,
+                        pose_smooth=checked.pose_smooth, hiccup_frames=checked.hiccup_frames,
+                        filled=checked.filled)
+
+
+def stab_maps(raw: np.ndarray, stab: list[int]) -> np.ndarray:
+    """Per frame, the similarity (F, 2, 3) of the stab dots of tracks (F, D, 2) onto their
+    first frame's (NaN where fewer than 3 are seen)."""
+    maps, _ = fit_similarity(raw[:, stab], raw[0, stab])
+    return maps

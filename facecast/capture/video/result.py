@@ -24,3 +24,10 @@ class VideoCapture:
     box: tuple[int, int, int, int]  # the face found on the first frame
     size: tuple[int, int]  # width, height
     notes: list[str] = field(default_factory=list)
+    # dots only (facecast.capture.video.detect2d): hiccups and slides, gaps, the face's pose
+    events: tuple = ()  # Event2D, in frame order
+    gaps: tuple = ()  # Gap, in frame order
+    pose: np.ndarray | None = None  # (F, 4) the face against the stab dots
+    pose_smooth: np.ndarray | None = None  # (F, 4) its running median
+    hiccup_frames: np.ndarray | None = None  # (F,) frames in a hiccup
+    filled: int = 0  # dot samples filled by interpolation
