@@ -175,3 +175,133 @@ def test_fix_brings_the_dots_and_the_roll_back(tracks):
     assert report == off  # found, not corrected
     assert off[0] > 3.0 and off[1] > 1.4  # the spoilt stab dots spoil every dot and the roll
     assert fix[0] < 0.8 and fix[1] < 0.35, errors
+
+
+# -- a rendered dot video of the built-in face, its stab dots spoilt --------------------------
+
+V_HICCUP = (20, 22)
+V_POP = np.array([3.0, -2.0])
+V_SLIDES = (("slide-x", 34, 60, 4.0), ("slide-roll", 66, 94, 1.5))
+V_GAPS = (("8.1", 10, 11), ("4.2", 44, 51))
+
+
+def render_spoilt(seq, size):
+    """BGR frames of the built-in face playing ``seq`` with the default layout's dots drawn,
+    the stab dots popped and slid, some dots left out (V_*)."""
+    import cv2
+
+    from facecast.animation.engine import Deformer
+    from facecast.animation.fat import build_fat
+    from facecast.model.default_face import default_face
+    from facecast.player.camera import Camera
+    from facecast.player.render3d import Renderer
+
+    face, _ = build_fat(default_face())
+    w, h = size
+    cam = Camera.fitted(np.array([[-0.09, -0.12, -0.02], [0.09, 0.09, 0.12]]), w, h)
+    renderer = Renderer(face, w, h, cam)
+    deformer = Deformer(face)
+    names = DEFAULT_LAYOUT.all
+    idx = [deformer.slices[face.feature_points[fp].mesh].start + face.feature_points[fp].vertex
+           for fp in names]
+    stab = [names.index(fp) for fp in DEFAULT_LAYOUT.stab]
+    n = seq.n_frames
+    deg, shift = np.zeros(n), np.zeros((n, 2))
+    shift[V_HICCUP[0]:V_HICCUP[1] + 1] += V_POP
+    for kind, first, last, amount in V_SLIDES:
+        p = profile(first, last, n)
+        if kind == "slide-x":
+            shift[:, 0] += amount * p
+        else:
+            deg += amount * p
+    radius = int(round(w / 160 * 16))
+    frames = []
+    for k, pos in enumerate(deformer.frames(seq)):
+        img = renderer.render(pos)
+        xy, _ = cam.project(pos[idx])
+        s = xy[stab]
+        xy[stab] = rotate_about(s[None], s.mean(axis=0)[None], deg[k:k + 1],
+                                np.ones(1))[0] + shift[k]
+        hidden = {names.index(fp) for fp, a, b in V_GAPS if a <= k <= b}
+        for i, (x, y) in enumerate(np.round(xy * 16).astype(int)):
+            if i not in hidden:
+                cv2.circle(img, (int(x), int(y)), radius, (0, 255, 0), -1, cv2.LINE_AA, 4)
+        frames.append(img)
+    return frames
+
+
+@pytest.fixture(scope="module")
+def spoilt_video(tmp_path_factory):
+    from facecast.player.video import write_video
+    from tests.test_capture_video import DOTS_SIZE, video_truth
+
+    truth = video_truth()
+    path = tmp_path_factory.mktemp("dots2d") / "spoilt.mp4"
+    write_video(render_spoilt(truth, DOTS_SIZE), path, truth.fps, codec="mpeg4", crf=2)
+    return truth, path
+
+
+def capture_file(path, mode):
+    from facecast.capture.video.capture import capture_video
+    from facecast.capture.video.source import open_video
+
+    return capture_video(open_video(path), markers=True, hiccups=mode, slides=mode)
+
+
+def test_video_hiccup_slides_gaps_found_and_fixed(spoilt_video):
+    from tests.test_capture_video import VIDEO_TRUTH
+
+    truth, path = spoilt_video
+    fixed, off = capture_file(path, "fix"), capture_file(path, "off")
+    assert off.events == ()
+    (h,) = [e for e in fixed.events if e.kind == HICCUP]
+    assert abs(h.first - V_HICCUP[0]) <= 1 and abs(h.last - V_HICCUP[1]) <= 1, fixed.events
+    slides = [e for e in fixed.events if e.kind != HICCUP]
+    assert sorted(e.kind for e in slides) == sorted(s[0] for s in V_SLIDES), fixed.events
+    for kind, first, last, _ in V_SLIDES:
+        (e,) = [e for e in slides if e.kind == kind]
+        assert first <= e.first <= first + RAMP and last - RAMP <= e.last <= last, (kind, e)
+    for fp, first, last in V_GAPS:
+        assert Gap(fp, first, last, last - first + 1 <= 2) in fixed.gaps, fixed.gaps
+    # the recovered FAPs: closer to the truth with fix, in FAPU over the frames both have
+    rmse = {}
+    for name, got in (("fix", fixed), ("off", off)):
+        seq = got.sequence
+        per = []
+        for f in VIDEO_TRUTH:
+            ok = seq.mask[:, f - 1]
+            d = seq.values[ok, f - 1] - truth.values[ok, f - 1]
+            per.append(np.sqrt(np.mean(d ** 2)) / np.abs(truth.values[:, f - 1]).max())
+        rmse[name] = np.array(per)
+    assert rmse["fix"].mean() < 0.6 * rmse["off"].mean(), rmse
+    assert (rmse["fix"] <= rmse["off"] * 1.05 + 0.01).all(), rmse
+    roll = VIDEO_TRUTH.index(50)
+    assert rmse["fix"][roll] < 0.3 * rmse["off"][roll], rmse
+
+
+def test_cli_reports_events_and_gaps(spoilt_video, tmp_path, capsys):
+    from facecast.cli import main
+
+    _, path = spoilt_video
+    out, page = tmp_path / "take.fap", tmp_path / "take.html"
+    capsys.readouterr()
+    code = main(["capture", "video", str(path), "--markers", "--hiccups", "report", "-o",
+                 str(out), "--report", str(page)])
+    said = capsys.readouterr().out
+    assert code == 0 and out.exists()
+    assert "hiccups found, not corrected: 1; slides found and corrected: 2" in said, said
+    assert f"hiccup: frames {V_HICCUP[0]}..{V_HICCUP[1]}" in said, said
+    assert "slide (slide-x)" in said and "slide (slide-roll)" in said
+    assert "gap left absent: dot 4.2, frames 44..51" in said and "dot 8.1, frames 10..11" in said
+    html = page.read_text()
+    assert "the face against the stab dots" in html and "hiccup: frames" in html
+    for args, option in ((["--hiccups", "fix"], "--hiccups"),
+                         (["--markers", "--slides", "sometimes"], "--slides"),
+                         (["--markers", "--max-gap", "-1"], "--max-gap")):
+        bad = tmp_path / "bad.fap"
+        try:
+            code = main(["capture", "video", str(path), *args, "-o", str(bad)])
+        except SystemExit as exc:
+            code = exc.code
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and option in err[0] and not bad.exists(), err

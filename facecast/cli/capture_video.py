@@ -15,15 +15,18 @@ DESCRIPTION = (
     "along the nose-to-chin line, lip corners, eyelids and brows, head roll; with --markers, "
     "painted green dots on the feature points of a dot layout. Head yaw and pitch are not "
     "measured (FAP 48, 49 absent). Frames where tracking is lost leave their FAPs absent. "
-    "docs/capture-video.md tells the method.")
+    "With --markers, as for marker files: hiccups and slides of the face against the rigid "
+    "dots are found (and fixed), and short gaps filled. docs/capture-video.md tells the "
+    "method.")
 
 
-def build_report(got, source_name: str):
-    """The --report page of a video capture."""
+def build_report(got, source_name: str, checks: list[str] | None = None):
+    """The --report page of a video capture (``checks``: the dot checks' summary lines)."""
     import numpy as np
 
     from facecast.capture.report import Plot, Report
 
+    checks = checks or []
     seq = got.sequence
     t = np.arange(seq.n_frames) / seq.fps
     spans = []
@@ -31,7 +34,23 @@ def build_report(got, source_name: str):
     edges = np.diff(np.concatenate(([0], lost.astype(np.int8), [0])))
     for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
         spans.append((a / seq.fps, b / seq.fps, "lost"))
+    for e in got.events:
+        spans.append((e.first / seq.fps, (e.last + 1) / seq.fps, e.kind.replace("-", " ")))
+    for g in got.gaps:
+        spans.append((g.first / seq.fps, (g.last + 1) / seq.fps, "gap"))
     plots = [Plot("tracking confidence", t, {"confidence": got.confidence}, "0..1", spans)]
+    if got.pose is not None:
+        from facecast.capture.video.detect2d import COMPONENTS
+
+        for ks in ((0, 1), (2, 3)):
+            series = {}
+            for k in ks:
+                comp, unit = COMPONENTS[k][:2]
+                series[f"{comp} ({unit})"] = got.pose[:, k]
+                series[f"{comp}, running median"] = got.pose_smooth[:, k]
+            plots.append(Plot("the face against the stab dots: " + ", ".join(
+                f"{COMPONENTS[k][0]} ({COMPONENTS[k][1]})" for k in ks), t, series,
+                " / ".join(COMPONENTS[k][1] for k in ks), spans))
     for title, fps_ in (("mouth and chin (pixels, first frame's geometry, y down)",
                          ("2.1", "8.1", "8.2", "2.4", "2.5")),
                         ("eyelids and brows (pixels, y down)",
@@ -57,7 +76,7 @@ def build_report(got, source_name: str):
                f"face on the first frame at x={got.box[0]} y={got.box[1]} "
                f"{got.box[2]}x{got.box[3]}",
                f"{int(lost.sum())} frames lost; FAPs measured: "
-               + " ".join(str(n) for n in got.faps), *got.notes]
+               + " ".join(str(n) for n in got.faps), *got.notes, *checks]
     return Report("facecast capture video", source_name, summary, plots,
                   [("FAPU of the first frame (pixels, x 1024)", ["FAPU", "pixels"], rows)])
 
@@ -84,6 +103,24 @@ def run_video(args: argparse.Namespace) -> int:
         raise OptionError("camera", "give a video FILE or --camera N (one of them)")
     if args.layout and not args.markers:
         raise OptionError("layout", "is for --markers (painted dots)")
+    for option in ("hiccups", "slides", "max_gap"):
+        if getattr(args, option) is not None and not args.markers:
+            raise OptionError(option.replace("_", "-"), "is for --markers (painted dots)")
+    dot_options = {}
+    if args.markers:
+        from facecast.capture.solve import check_mode
+
+        dot_options["hiccups"] = check_mode("hiccups", args.hiccups or "fix")
+        dot_options["slides"] = check_mode("slides", args.slides or "fix")
+        if args.max_gap is not None:
+            try:
+                seconds = float(args.max_gap)
+            except ValueError:
+                seconds = float("nan")
+            if not seconds >= 0:
+                raise OptionError("max-gap", "expected 0 (no filling) or more seconds",
+                                  args.max_gap)
+            dot_options["max_gap_seconds"] = seconds
     if args.frames is not None and args.frames < 1:
         raise OptionError("frames", "must be at least 1", str(args.frames))
     inputs = [args.file] if args.file else []
@@ -97,9 +134,16 @@ def run_video(args: argparse.Namespace) -> int:
     with progress(total=args.frames or source.n_frames, desc="tracking", unit="frame",
                   enabled=not args.quiet) as bar:
         got = capture_video(source, markers=args.markers, layout=layout, bar=bar,
-                            name=args.name or "facecast capture video", limit=args.frames)
+                            name=args.name or "facecast capture video", limit=args.frames,
+                            **dot_options)
     seq = got.sequence
-    report = build_report(got, source.name) if args.report else None
+    checks = []
+    if args.markers:
+        from facecast.capture.video.detect2d import summary_lines
+
+        checks = summary_lines(got.events, got.gaps, got.fapu.ES * 1024,
+                               dot_options["hiccups"], dot_options["slides"])
+    report = build_report(got, source.name, checks) if args.report else None
     text = format_fap(seq)
     if report is not None:
         from facecast.capture.report import report_html
@@ -109,7 +153,7 @@ def run_video(args: argparse.Namespace) -> int:
     say(f"wrote {args.output}  ({seq.n_frames} frames at {seq.fps:g} fps, {len(got.faps)} "
         f"FAPs, {got.mode}; FAPU from frame 0)",
         f"  tracking lost in {int(got.lost.sum())} frames (their FAPs absent); confidence "
-        f"median {float(np.median(got.confidence)):.2f}")
+        f"median {float(np.median(got.confidence)):.2f}", *("  " + line for line in checks))
     if report is not None:
         write_text_atomic(args.report, html)
         say(f"wrote {args.report}")
@@ -130,6 +174,16 @@ def register(kinds: argparse._SubParsersAction) -> None:
     v.add_argument("--layout", metavar="LAYOUT",
                    help="with --markers: the dotted feature points, one a line ('FP' or 'FP "
                    "stab' for the rigid ones; default: docs/capture-video.md's layout)")
+    v.add_argument("--hiccups", metavar="MODE",
+                   help="with --markers: fix (default), report or off: pops of the whole face "
+                   "against the rigid dots over a few frames (bad rigid dots)")
+    v.add_argument("--slides", metavar="MODE",
+                   help="with --markers: fix (default), report or off: the whole face drifting "
+                   "against the rigid dots (left/right, up/down, twist, size; the nods cannot "
+                   "be seen)")
+    v.add_argument("--max-gap", metavar="SECONDS",
+                   help="with --markers: longest gap of a dot filled by interpolation "
+                   "(default 0.1; 0: none)")
     v.add_argument("--report", metavar="REPORT.html",
                    help="also write an HTML page with the tracks, confidence and FAP curves")
     v.add_argument("--frames", type=int, metavar="N",

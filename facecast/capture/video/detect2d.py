@@ -402,3 +402,32 @@ def check_dots(stabilised: np.ndarray, maps: np.ndarray, names: tuple[str, ...],
     gaps.sort(key=lambda g: g.first)
     return Checked(tracks, maps, tuple(events), tuple(gaps), pose, smooth, hiccup_frames,
                    filled, tuple(notes))
+
+
+def gap_lines(gaps: tuple[Gap, ...] | list[Gap]) -> list[str]:
+    """The gaps for people, one line a dot: its frame ranges, filled or left absent."""
+    by: dict[tuple[str, bool], list[str]] = {}
+    for g in gaps:
+        span = f"{g.first}" if g.first == g.last else f"{g.first}..{g.last}"
+        by.setdefault((g.point, g.filled), []).append(span)
+    lines = []
+    for (point, filled), spans in sorted(by.items(), key=lambda kv: (not kv[0][1], kv[0][0])):
+        what = ("no stab fit (every dot)" if point == "roll" else f"dot {point}")
+        lines.append(f"gap{'s' * (len(spans) > 1)} {'filled' if filled else 'left absent'}: "
+                     f"{what}, frames {', '.join(spans)}")
+    return lines
+
+
+def summary_lines(events: tuple[Event2D, ...], gaps: tuple[Gap, ...], es_pixels: float,
+                  hiccups: str, slides: str) -> list[str]:
+    """What the checks found and did, for a command's summary and the report page."""
+    found = sum(e.kind == HICCUP for e in events), sum(e.kind != HICCUP for e in events)
+    what = {"fix": "found and corrected", "report": "found, not corrected", "off": "off"}
+    lines = [f"hiccups {what[hiccups]}: {found[0] if hiccups != 'off' else '-'}; slides "
+             f"{what[slides]}: {found[1] if slides != 'off' else '-'} (kinds seen in the "
+             f"picture: {', '.join(SLIDE_KINDS)}; not seen: {', '.join(UNSEEN_KINDS)})"]
+    lines += [e.describe(es_pixels) for e in events]
+    filled = sum(g.filled for g in gaps)
+    lines.append(f"{len(gaps)} gap{'s' * (len(gaps) != 1)} (frames count from 0): {filled} "
+                 f"filled, {len(gaps) - filled} left absent")
+    return lines + gap_lines(gaps)

@@ -13,6 +13,8 @@
   lids of a shut eye) are left out: those dots are lost in that frame, not misplaced.
 - Each later frame's blobs are assigned one-to-one to the dots' last positions; a dot with
   no blob within :data:`MAX_STEP_SHARE` of the smallest dot spacing is lost in that frame.
+  A lost dot is found again in a blob no dot took, within :data:`REACQUIRE_SHARE` of its own
+  distance to its nearest dot (it moved on while it was lost).
 - The rigid (stab) dots give a similarity per frame (least squares,
   :func:`facecast.capture.video.detect2d.fit_similarity`): its angle is the head's roll
   (FAP 50); every dot is mapped back onto the first frame by it. Fewer than 3 rigid dots
@@ -42,6 +44,9 @@ DOT_HSV = ((45, 120, 80), (75, 255, 255))
 MIN_DOT_PIXELS = 3
 #: The farthest a dot may move between frames, as a share of the smallest dot spacing.
 MAX_STEP_SHARE = 0.45
+#: A lost dot is found again in a blob no other dot took, up to this share of its distance
+#: to its nearest dot on the first frame (it may have moved on meanwhile, as a brow does).
+REACQUIRE_SHARE = 0.5
 ICP_ROUNDS = 6
 #: A blob over this multiple of the first frame's median dot area is dots run together
 #: (a shut eye's lids): left out, so those dots are lost, not misplaced.
@@ -190,6 +195,7 @@ def track_dots(source: VideoSource, first: np.ndarray, frames: Iterable[np.ndarr
     gaps = np.linalg.norm(start[:, None] - start[None], axis=2)
     gaps[np.diag_indices(len(names))] = np.inf
     max_step = MAX_STEP_SHARE * float(gaps.min())
+    reach = np.maximum(REACQUIRE_SHARE * gaps.min(axis=1), max_step)  # per dot, when lost
     max_area = MAX_AREA_SHARE * float(np.median(areas))
     raw = [start.copy()]
     last = start.copy()
@@ -203,6 +209,13 @@ def track_dots(source: VideoSource, first: np.ndarray, frames: Iterable[np.ndarr
             rows, cols = linear_sum_assignment(cost)
             close = cost[rows, cols] <= max_step
             here[rows[close]] = b[cols[close]]
+            lost = np.flatnonzero(~np.isfinite(here).all(axis=1))
+            free = np.setdiff1d(np.arange(len(b)), cols[close])
+            if len(lost) and len(free):  # a dot seen again: the blobs no dot took
+                sub = cost[np.ix_(lost, free)]
+                r, c = linear_sum_assignment(sub)
+                near = sub[r, c] <= reach[lost[r]]
+                here[lost[r[near]]] = b[free[c[near]]]
             last = np.where(np.isfinite(here), here, last)
         raw.append(here)
         if bar is not None:
@@ -218,8 +231,11 @@ def solve_dots(raw: np.ndarray, layout: DotLayout, fps: float, box: tuple[int, i
                max_gap_seconds: float = MAX_GAP_SECONDS) -> VideoCapture:
     """The capture of dot tracks (F, D, 2: picture pixels, the layout's order, NaN where not
     found; the first frame neutral): stabilised, checked (detect2d.py), solved to FAPs."""
+    from facecast.capture.solve import check_mode
     from facecast.capture.video.solve2d import neutral_fapu, solve_points
 
+    check_mode("hiccups", hiccups)
+    check_mode("slides", slides)
     names = layout.all
     stab = [names.index(fp) for fp in layout.stab]
     maps = stab_maps(raw, stab)
