@@ -7,7 +7,10 @@ green dots at the feature points of the default dot layout; both are captured ba
 Printed: the correlation per FAP and the RMSE (FAPU, and as a share of the FAP's peak);
 targets: dots >= 0.95 per FAP, marker-less >= 0.8 for the jaw, lip corners, eyelids and
 brows; then the tracking speed (frames per second, decoding included; target >= 30), by the
-clock and per CPU second (the figure a loaded machine does not distort).
+clock and per CPU second (the figure a loaded machine does not distort). Last, the dot video
+again with its rigid (stab) dots popped and slid and two dots left out for a while
+(tests/test_capture_video_dots.py): the hiccups, slides and gaps found against those injected,
+and the RMSE per FAP (share of its peak) with --hiccups/--slides fix and off.
 Run: python benchmarks/bench_capture_video.py
 """
 
@@ -27,6 +30,7 @@ from facecast.capture.video.dots import DEFAULT_LAYOUT  # noqa: E402
 from facecast.capture.video.source import open_video  # noqa: E402
 from facecast.player.video import write_video  # noqa: E402
 from tests.test_capture_video import VIDEO_TRUTH, render_truth, video_truth  # noqa: E402
+from tests.test_capture_video_dots import V_GAPS, V_HICCUP, V_SLIDES, render_spoilt  # noqa: E402
 
 SIZE = (640, 480)
 TARGETS = {"markerless": (0.8, (3, 6, 7, 12, 13, 19, 20, 31, 32, 35, 36)),
@@ -61,6 +65,39 @@ def main() -> None:
                         if f in targeted else "")
                 print(f"  {f:>4} {int(ok.sum()):>8} {corr:>7.3f} {rmse:>8.1f} "
                       f"{rmse / peak:>7.1%}  {mark}")
+
+        spoilt(truth, Path(tmp) / "spoilt.mp4")
+
+
+def rmse_share(truth, seq) -> np.ndarray:
+    """RMSE per VIDEO_TRUTH FAP over the frames it is present, as a share of its peak."""
+    out = []
+    for f in VIDEO_TRUTH:
+        ok = seq.mask[:, f - 1]
+        d = seq.values[ok, f - 1] - truth.values[ok, f - 1]
+        out.append(np.sqrt(np.mean(d ** 2)) / np.abs(truth.values[:, f - 1]).max())
+    return np.array(out)
+
+
+def spoilt(truth, path: Path) -> None:
+    """The dot video with its stab dots spoilt: what is found, and fix against off."""
+    from facecast.capture.video.detect2d import summary_lines
+
+    write_video(render_spoilt(truth, SIZE), path, truth.fps)
+    print(f"\nspoilt dots: injected a hiccup in frames {V_HICCUP[0]}..{V_HICCUP[1]}, "
+          + ", ".join(f"{k} in {a}..{b}" for k, a, b, _ in V_SLIDES) + ", gaps "
+          + ", ".join(f"{fp} {a}..{b}" for fp, a, b in V_GAPS))
+    shares = {}
+    for mode in ("fix", "off"):
+        got = capture_video(open_video(path), markers=True, hiccups=mode, slides=mode)
+        shares[mode] = rmse_share(truth, got.sequence)
+        if mode == "fix":
+            for line in summary_lines(got.events, got.gaps, got.fapu.ES * 1024, mode, mode):
+                print("  " + line)
+    print(f"  {'FAP':>4} {'fix':>7} {'off':>7}   RMSE / peak")
+    for k, f in enumerate(VIDEO_TRUTH):
+        print(f"  {f:>4} {shares['fix'][k]:>7.1%} {shares['off'][k]:>7.1%}")
+    print(f"  mean {shares['fix'].mean():>7.1%} {shares['off'].mean():>7.1%}")
 
 
 if __name__ == "__main__":

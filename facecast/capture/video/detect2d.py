@@ -30,12 +30,16 @@ jumps or drifts (a head band slipping, a blob disturbed by glare) moves it.
 
 Thresholds, relative to the face: ES in pixels is the first frame's (its FAPU). A pop of a
 hundredth of ES is 0.65 mm on a 65 mm eye separation, near the marker pipeline's 0.5 mm; a
-slide of 0.015 ES is its 1 mm. A dot's centre (the mean of its pixels) is found to about a
-tenth of a pixel, so at 480x360 (ES ~90 pixels) a fit of three reference dots is good to
-~0.001 ES, a twentieth of a degree and a few hundredths of a per cent of scale: the floors are
-some ten times that, and still small against the FAPs they would spoil (0.01 ES is ~10 ES
-units, ~20 MNS on a typical face). Below ~240 pixels of face width the robust-noise term,
-not the floor, sets the limit.
+slide of 0.015 ES is its 1 mm; half a degree as there. A dot's centre (the mean of its
+pixels) is found to about a tenth of a pixel, so at 480x360 (ES ~90 pixels) a fit of three
+reference dots is good to ~0.002 ES and a tenth of a degree; but through a perspective camera
+the reference and the stab dots lie at different depths, and on rendered takes of the
+built-in face with the head rolling they disagree by up to ~0.01 ES in place and ~1 % in size
+with nothing wrong. The floors sit above that: 0.01 ES and 0.015 ES for translation (the
+hiccup's floor is also :data:`facecast.capture.detect.NOISE_Z` robust deviations above the
+take's own jitter), 1.5 % for size (forward/back is the weakest kind in a picture: 1.5 % is
+~7 mm at half a metre). They are still small against the FAPs a slip would spoil: 0.01 ES is
+~10 ES units, ~20 MNS on a typical face.
 
 Correcting (each switchable, as for marker files): in a hiccup's frames (and the frame either
 side) the dots are re-stabilised on that frame's own reference fit; over a slide's frames, on

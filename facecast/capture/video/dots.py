@@ -10,7 +10,8 @@
   fitted to the blobs by a similarity (first by their centroids and spreads, then by a few
   rounds of a one-to-one nearest assignment, scipy's linear_sum_assignment, and a refit).
 - Blobs much bigger than a dot (:data:`MAX_AREA_SHARE`: two dots run together, as the
-  lids of a shut eye) are left out: those dots are lost in that frame, not misplaced.
+  lids of a shut eye) are left out: those dots are lost in that frame, not misplaced; so are
+  blobs much smaller (:data:`MIN_AREA_SHARE`: what a video codec leaves of a dot gone).
 - Each later frame's blobs are assigned one-to-one to the dots' last positions; a dot with
   no blob within :data:`MAX_STEP_SHARE` of the smallest dot spacing is lost in that frame.
   A lost dot is found again in a blob no dot took, within :data:`REACQUIRE_SHARE` of its own
@@ -51,6 +52,8 @@ ICP_ROUNDS = 6
 #: A blob over this multiple of the first frame's median dot area is dots run together
 #: (a shut eye's lids): left out, so those dots are lost, not misplaced.
 MAX_AREA_SHARE = 1.5
+#: A blob under this share of that area is no dot (a video codec's ghost of a dot gone).
+MIN_AREA_SHARE = 0.25
 
 
 @dataclass(frozen=True)
@@ -105,9 +108,11 @@ def read_dot_layout(text: str, name: str) -> DotLayout:
 
 
 def find_dots(bgr: np.ndarray, box: tuple[int, int, int, int] | None = None,
-              max_area: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+              max_area: float | None = None, min_area: float = MIN_DOT_PIXELS
+              ) -> tuple[np.ndarray, np.ndarray]:
     """Centres (N, 2) and areas (N,) of the dot-coloured blobs (inside ``box`` x, y, w, h,
-    grown by a third); blobs over ``max_area`` pixels (dots run together) are left out."""
+    grown by a third); blobs over ``max_area`` pixels (dots run together) or under
+    ``min_area`` are left out."""
     import cv2
 
     x0 = y0 = 0
@@ -120,7 +125,7 @@ def find_dots(bgr: np.ndarray, box: tuple[int, int, int, int] | None = None,
     mask = cv2.inRange(hsv, np.array(DOT_HSV[0]), np.array(DOT_HSV[1]))
     n, _, stats, centres = cv2.connectedComponentsWithStats(mask)
     area = stats[1:, cv2.CC_STAT_AREA]
-    keep = area >= MIN_DOT_PIXELS
+    keep = area >= max(min_area, MIN_DOT_PIXELS)
     if max_area is not None:
         keep &= area <= max_area
     return centres[1:][keep] + [x0, y0], area[keep]
@@ -197,13 +202,14 @@ def track_dots(source: VideoSource, first: np.ndarray, frames: Iterable[np.ndarr
     max_step = MAX_STEP_SHARE * float(gaps.min())
     reach = np.maximum(REACQUIRE_SHARE * gaps.min(axis=1), max_step)  # per dot, when lost
     max_area = MAX_AREA_SHARE * float(np.median(areas))
+    min_area = MIN_AREA_SHARE * float(np.median(areas))
     raw = [start.copy()]
     last = start.copy()
     if bar is not None:
         bar.update(1)
     for frame in frames:
         here = np.full_like(start, np.nan)
-        b, _ = find_dots(frame, None, max_area)
+        b, _ = find_dots(frame, None, max_area, min_area)
         if len(b):
             cost = np.linalg.norm(last[:, None] - b[None], axis=2)
             rows, cols = linear_sum_assignment(cost)
