@@ -146,3 +146,48 @@ class ScalableFace:
                                        table.high_level_select, table.origin))
         return FaceModel(meshes, self.face.feature_points, tables, self.face.visemes,
                          self.face.expressions, name=self.face.name)
+
+    #: The box [[xmin, ymin, zmin], [xmax, ymax, zmax]] a stream quantises the positions in
+    #: (None: the face's own bounding box). ``truncated`` keeps the full face's box, so that a
+    #: face cut to a level quantises exactly as it did before the cut.
+    bounds: np.ndarray | None = None
+    #: Per level, the Hausdorff distance to the finest level over the face's size (None or NaN:
+    #: not measured).
+    hausdorff: np.ndarray | None = None
+
+    def truncated(self, level: int) -> ScalableFace:
+        """The face with only levels 0..``level``: that level as the full face (its FAT keeps
+        every FaceDefMesh entry, empty ones too, so the tables line up with the original's)."""
+        level = self.check_level(level)
+        meshes, levels = [], {}
+        for name, mesh in self.face.meshes.items():
+            lv = self.levels[name]
+            used = np.zeros(len(lv.faces), dtype=bool)
+            for k in range(level + 1):
+                used[lv.level_rows(k)] = True
+            new = np.cumsum(used) - 1  # monotonic: each block of a kept level stays contiguous
+            blocks = [np.array([[new[s], new[e - 1] + 1] for s, e in lv.blocks[k] if e > s],
+                               dtype=np.int64).reshape(-1, 2) for k in range(level + 1)]
+            levels[name] = MeshLevels(lv.faces[used], lv.vertex_counts[:level + 1], tuple(blocks))
+            n = int(lv.vertex_counts[level])
+            meshes.append(Mesh(
+                name, mesh.vertices[:n], lv.level_faces(level),
+                colors=None if mesh.colors is None else mesh.colors[:n],
+                uv=None if mesh.uv is None else mesh.uv[:n],
+                texture=mesh.texture, source=mesh.source))
+        tables = []
+        for table in self.face.tables:
+            entries = []
+            for entry in table.meshes:
+                keep = entry.coord_index < self.levels[entry.mesh].vertex_counts[level]
+                entries.append(FaceDefMesh(entry.mesh, entry.interval_borders,
+                                           entry.coord_index[keep], entry.displacements[keep]))
+            tables.append(FaceDefTable(table.fap, entries, list(table.transforms),
+                                       table.high_level_select, table.origin))
+        face = FaceModel(meshes, self.face.feature_points, tables, self.face.visemes,
+                         self.face.expressions, name=self.face.name)
+        out = ScalableFace(face, levels, self.errors[:level + 1])
+        out.bounds = (self.face.bounds if self.bounds is None else self.bounds).copy()
+        if self.hausdorff is not None:
+            out.hausdorff = np.asarray(self.hausdorff, dtype=np.float64)[:level + 1].copy()
+        return out
