@@ -17,8 +17,8 @@ from facecast.player.formats import PLAYER_FORMATS
 
 __all__ = ["STDIO", "Output", "add_quiet", "aqos_path_for", "check_outputs", "error_text",
            "face_with_tables", "input_source", "no_stdio", "note", "output", "parse_size",
-           "print_json", "read_animation", "registry", "resampled", "say", "shown",
-           "write_output"]
+           "print_json", "read_animation", "registry", "resampled", "say", "scalable_level",
+           "shown", "write_output"]
 
 #: The file name that means standard input (as an input) or standard output (as an output).
 STDIO = "-"
@@ -181,18 +181,34 @@ def read_animation(path: str | os.PathLike | Source, reader: str | None = None):
     return registry().load(path, "fap", "fba", reader=reader)
 
 
-def face_with_tables(path: str | os.PathLike, *, announce: bool = True):
-    """The face definition at ``path``, with animation tables built if it has none (and a
-    note saying so unless ``announce`` is false); another kind of file is named for what it
-    is."""
+def face_with_tables(path: str | os.PathLike, *, announce: bool = True,
+                     level: str | int | None = None):
+    """The face definition at ``path`` (a face definition, or one level of a .fdp stream:
+    ``level`` by index or triangle count, None for the finest), with animation tables built
+    if it has none (and a note saying so unless ``announce`` is false); another kind of file
+    is named for what it is."""
     from facecast.animation.fat import build_fat
 
-    face = registry().load(path, "face", hint={"face2d": "render --mode 2d"})
+    face = scalable_level(path, level)
     if not face.tables:
         face, _ = build_fat(face)
         if announce:
             note(f"{path} has no animation tables; built them automatically")
     return face
+
+
+def scalable_level(path: str | os.PathLike, level: str | int | None = None):
+    """The face at ``path``: a face definition as it is, or a level of a .fdp stream (by
+    index or triangle count, None for the finest); ``--level`` on any other face is refused."""
+    from facecast.codec.fdp.levels import choose_level
+
+    loaded = registry().load(path, "face", "fdp", hint={"face2d": "render --mode 2d"})
+    if hasattr(loaded, "n_levels"):
+        return loaded.level(choose_level(loaded, level))
+    if level is not None:
+        raise OptionError("level", f"{path} is a face definition with one resolution; only a "
+                          ".fdp stream has levels", str(level))
+    return loaded
 
 
 def resampled(seq, fps: float | None, option: str = "--fps"):

@@ -21,7 +21,7 @@ def run(args: argparse.Namespace) -> int:
 
     size = getattr(args, "size", None)
     width, height = parse_size(size, "size") if size else DEFAULT_SIZE
-    face = face_with_tables(args.face)
+    face = face_with_tables(args.face, level=getattr(args, "level", None))
     face2d = build_face2d(face, width, height)
     write_face2d(face2d, args.output)
     meshes = face2d.face.meshes.values()
@@ -52,5 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, metavar="FACE2D.xml")
     p.add_argument("--size", default=f"{DEFAULT_SIZE[0]}x{DEFAULT_SIZE[1]}", metavar="WxH",
                    help="portrait size in pixels (default 640x480)")
+    p.add_argument("--level", metavar="N",
+                   help="with a .fdp face: the level to use, by index (0 is the coarsest) or "
+                   "triangle count (default: the finest)")
     add_quiet(p)
     p.set_defaults(func=run)

@@ -53,7 +53,7 @@ def _animation(args: argparse.Namespace):
     return resampled(seq, getattr(args, "fps", None))
 
 
-def _face2d(path: str | os.PathLike, width: int, height: int):
+def _face2d(path: str | os.PathLike, width: int, height: int, level: str | None = None):
     """A 2D face file as it is, or a face definition turned into its 2D face (width x
     height; its animation tables built first when it has none)."""
     from facecast.player.face2d_build import build_face2d
@@ -61,7 +61,7 @@ def _face2d(path: str | os.PathLike, width: int, height: int):
     found = registry().identify(path)
     if found is not None and found.name == "face2d":
         return registry().load(path, "face2d")
-    return build_face2d(face_with_tables(path), width or DEFAULT_SIZE[0],
+    return build_face2d(face_with_tables(path, level=level), width or DEFAULT_SIZE[0],
                         height or DEFAULT_SIZE[1])
 
 
@@ -133,7 +133,7 @@ def _run_2d(args: argparse.Namespace) -> int:
     settings = _output(args, width, height)
     audio = _audio(args, settings)
     seq = _animation(args)
-    face2d = _face2d(args.face, width, height)
+    face2d = _face2d(args.face, width, height, getattr(args, "level", None))
     count = _write(render_animation(face2d, seq, width, height), args.output, settings,
                    seq.fps, audio)
     say(f"wrote {args.output}  ({_what(settings, audio)}: {count} frames, {width}x{height}, "
@@ -162,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
     settings = _output(args, width, height)
     audio = _audio(args, settings)
     seq = _animation(args)
-    face = face_with_tables(args.face)
+    face = face_with_tables(args.face, level=getattr(args, "level", None))
     count = _write(render_animation(face, seq, width, height, view), args.output, settings,
                    seq.fps, audio)
     say(f"wrote {args.output}  ({_what(settings, audio)}: {count} frames, {width}x{height}, "
@@ -179,7 +179,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "H.264 needs an even width and height; VP9, VP8 and MPEG-4 Part 2 "
                        "write any size.")
     p.add_argument("animation", metavar="ANIM", help="a .fap or .fba animation")
-    p.add_argument("--face", required=True, metavar="FACE.xml", help="face definition")
+    p.add_argument("--face", required=True, metavar="FACE.xml", help="face definition (or a "
+                   ".fdp stream)")
+    p.add_argument("--level", metavar="N",
+                   help="with a .fdp face: the level to use, by index (0 is the coarsest) or "
+                   "triangle count (default: the finest)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.mp4|DIR",
                    help="an .mp4 (.m4v, .mov) or .webm file, or a folder for "
                    "frame_00000.png ...")

@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
                             f"0..{seq.n_frames - 1}")
     if args.triangles is not None and args.triangles < 1:
         raise FacecastError(f"--triangles {args.triangles}: must be at least 1")
-    face = face_with_tables(args.face)
+    face = face_with_tables(args.face, level=getattr(args, "level", None))
     if args.triangles is not None and args.triangles < face.n_faces:
         from facecast.geometry.simplify import simplify_face
 
@@ -77,7 +77,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "flat-shaded SVG (SMIL), printing its raw and optimised sizes; or, "
                        "with --gouraud-frame, a Gouraud-shaded SVG still of one frame.")
     p.add_argument("animation", metavar="ANIM", help="the animation (.fap or .fba)")
-    p.add_argument("--face", required=True, metavar="FACE.xml", help="the face definition")
+    p.add_argument("--face", required=True, metavar="FACE.xml", help="the face definition "
+                   "(or a .fdp stream)")
+    p.add_argument("--level", metavar="N",
+                   help="with a .fdp face: the level to use, by index (0 is the coarsest) or "
+                   "triangle count (default: the finest)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.svg")
     p.add_argument("--size", default=f"{DEFAULT_SIZE[0]}x{DEFAULT_SIZE[1]}", metavar="WxH",
                    help="picture size in pixels (default %(default)s)")

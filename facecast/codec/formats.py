@@ -230,6 +230,30 @@ def _load_face(source: Source):
     return face_from_xml(source.data(), source.name, base_dir=source.folder)
 
 
+def _fdp(head: bytes) -> bool:
+    from facecast.codec.fdp.layout import MAGIC
+
+    return head.startswith(MAGIC)
+
+
+def _load_fdp(source: Source):
+    from facecast.codec.fdp import decode_fdp
+
+    return decode_fdp(source.data(), source.name)
+
+
+def _describe_fdp(source: Source):
+    from facecast.codec.fdp.describe import describe_fdp
+
+    return describe_fdp(source)
+
+
+def _fdp_text(facts):
+    from facecast.codec.fdp.describe import fdp_text
+
+    return fdp_text(facts)
+
+
 def _load_gbsd(source: Source):
     from facecast.xml_safety import parse_xml_bytes
 
@@ -243,6 +267,8 @@ CODEC_FORMATS: tuple[FileFormat, ...] = (
                describe.describe_fap, describe.fap_text),
     FileFormat("face", "face definition (FDP)", (".xml",), _face_definition, _load_face,
                describe.describe_face, describe.face_text),
+    FileFormat("fdp", "scalable face definition stream (.fdp)", (".fdp",), _fdp, _load_fdp,
+               _describe_fdp, _fdp_text),
     FileFormat("gbsd", "MPEG-21 gBSD (bitstream syntax description)", (".gbsd.xml",), _gbsd,
                _load_gbsd, describe.describe_gbsd, describe.gbsd_text),
     FileFormat("mesh", "mesh file", (".obj", ".ply", ".gltf", ".glb", ".stl", ".off"), _mesh,
