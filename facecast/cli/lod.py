@@ -115,8 +115,7 @@ def run(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``lod`` subcommand."""
-    p = sub.add_parser("lod", help="a face at several resolutions as one .fdp stream, or a "
-                       "level of one",
+    p = sub.add_parser("lod", help="build a multiresolution .fdp face, or take a level",
                        description="FACE.xml --levels 1000,5000,20000 -o FACE.fdp: simplify "
                        "the face to those triangle counts (feature points and the FAT kept) "
                        "and write the scalable .fdp stream, its gBSD (--gbsd) and its AQoS "
