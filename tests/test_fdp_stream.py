@@ -5,6 +5,7 @@ and the mesh AQoS of the issue 14 contract."""
 from __future__ import annotations
 
 import struct
+import zlib
 
 import numpy as np
 import pytest
@@ -200,7 +201,7 @@ def _block_size(scalable: ScalableFace, name: str, level: int) -> int:
     hi = lv.vertex_counts[level]
     n = hi - lo
     width = 1 if hi <= 256 else 2 if hi <= 65536 else 4
-    size = 6 + 4 + 6 * n + (3 * n if mesh.colors is not None else 0) \
+    size = 7 + 4 + 6 * n + (3 * n if mesh.colors is not None else 0) \
         + (4 * n if mesh.uv is not None else 0)
     rows_before = set()
     for k in range(level):
@@ -222,10 +223,21 @@ def _block_size(scalable: ScalableFace, name: str, level: int) -> int:
 
 
 def test_block_sizes_follow_the_documented_layout(scalable, stream):
-    outline = fdp_outline(stream[0])
+    stored = encode_fdp(scalable, deflate=False)
+    outline = fdp_outline(stored)
     names = list(scalable.face.meshes)
-    for level, mesh, _start, length in outline.blocks:
+    for level, mesh, start, length in outline.blocks:
+        assert stored[start + 2] == 0  # stored, not deflated
         assert length == _block_size(scalable, names[mesh], level), (level, names[mesh])
+    assert decode_fdp(stored).n_levels == scalable.n_levels
+    deflated = fdp_outline(stream[0])
+    for (_level, _mesh, start, length), plain in zip(deflated.blocks, outline.blocks,
+                                                      strict=True):
+        body = stream[0][start + 7:start + length]
+        if stream[0][start + 2] == 1:
+            assert zlib.decompress(body) == stored[plain[2] + 7:plain[2] + plain[3]]
+        else:
+            assert body == stored[plain[2] + 7:plain[2] + plain[3]]
 
 
 def test_truncated_streams_fail_with_the_byte_offset(stream):
@@ -254,6 +266,12 @@ def test_corrupt_streams_fail_with_the_byte_offset(stream):
     assert info.value.offset == len(MAGIC)
     with pytest.raises(FdpError, match="bytes after the last block"):
         decode_fdp(data + b"\0")
+    deflated = next(b for b in outline.blocks if data[b[2] + 2] == 1)
+    wrong = bytearray(data)
+    wrong[deflated[2] + 7 + deflated[3] // 2 - 3] ^= 0xFF  # inside the deflated body
+    with pytest.raises(FdpError) as info:
+        decode_fdp(bytes(wrong))
+    assert info.value.offset == deflated[2]
     wrong = bytearray(data)
     struct.pack_into("<I", wrong, len(MAGIC) + 30 + len(b"default face") + 16, 1)
     with pytest.raises(FdpError, match="level record 1") as info:  # triangles of level 1

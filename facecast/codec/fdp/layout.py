@@ -23,8 +23,12 @@ N_LEVELS_OFFSET = len(MAGIC) + 1
 FIXED = struct.Struct("<BBBB6f")
 #: One level record: triangles, vertices (over all meshes), mean error, Hausdorff distance.
 LEVEL = struct.Struct("<IIff")
-#: A block's header: level, mesh, length of the body that follows.
-BLOCK = struct.Struct("<BBI")
+#: A block's header: level, mesh, coding of the body, length of the body that follows.
+BLOCK = struct.Struct("<BBBI")
+#: Block codings: the body as it is, or deflated (zlib, RFC 1950).
+STORED, DEFLATED = 0, 1
+#: The most bytes a deflated block may inflate to (a guard against deflate bombs).
+MAX_INFLATED = 1 << 28
 #: Position quantisation: bits per axis, and the largest code.
 POSITION_BITS = 16
 POSITION_MAX = (1 << POSITION_BITS) - 1

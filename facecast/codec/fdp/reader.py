@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import struct as _struct
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,13 +12,16 @@ import numpy as np
 from facecast.codec.fdp.layout import (
     BLOCK,
     COLOR_MAX,
+    DEFLATED,
     FIXED,
     LEVEL,
     MAGIC,
+    MAX_INFLATED,
     MESH_COLORS,
     MESH_UV,
     NO_SELECT,
     ORIGINS,
+    STORED,
     TRANSFORM_FIELDS,
     UV_SCALE,
     VERSION,
@@ -102,9 +106,11 @@ def fdp_outline(data: bytes, path: str | os.PathLike | None = None) -> FdpOutlin
     for k in range(n_levels):
         for m in range(n_meshes):
             at = r.pos
-            level, mesh, length = r.unpack(BLOCK, f"the header of block L{k} M{m}")
+            level, mesh, coding, length = r.unpack(BLOCK, f"the header of block L{k} M{m}")
             if (level, mesh) != (k, m):
                 raise r.error(f"expected block L{k} M{m}, found L{level} M{mesh}", at)
+            if coding not in (STORED, DEFLATED):
+                raise r.error(f"block L{k} M{m}: unknown coding {coding}", at + 2)
             r.need(length, f"block L{k} M{m}")
             blocks.append((k, m, at, BLOCK.size + length))
     if r.pos != r.end:
@@ -220,21 +226,45 @@ def decode_fdp(data: bytes, path: str | os.PathLike | None = None) -> ScalableFa
     for k in range(n_levels):
         for m, st in enumerate(states):
             at = r.pos
-            level, mesh, length = r.unpack(BLOCK, f"the header of block L{k} M{m}")
+            level, mesh, coding, length = r.unpack(BLOCK, f"the header of block L{k} M{m}")
             if (level, mesh) != (k, m):
                 raise r.error(f"expected block L{k} M{m}, found L{level} M{mesh}", at)
             r.need(length, f"block L{k} M{m}")
-            b = Reader(data, path, at + BLOCK.size, r.pos)
-            _read_block(b, st, k, m, box, tables, fat)
-            if b.pos != b.end:
-                raise b.error(f"block L{k} M{m} has {b.end - b.pos} bytes after its data")
-            counts[m, k] = st.n_vertices
-            mask = alive[m][-1] if alive[m] else np.zeros(0, bool)
-            alive[m].append(_level_mask(b, st, mask, k))
+            try:
+                if coding == STORED:
+                    b = Reader(data, path, at + BLOCK.size, r.pos)
+                elif coding == DEFLATED:
+                    b = Reader(_inflate(data[at + BLOCK.size:r.pos], r, at, k, m), path)
+                else:
+                    raise r.error(f"block L{k} M{m}: unknown coding {coding}", at + 2)
+                _read_block(b, st, k, m, box, tables, fat)
+                if b.pos != b.end:
+                    raise b.error(f"block L{k} M{m} has {b.end - b.pos} bytes after its data")
+                counts[m, k] = st.n_vertices
+                mask = alive[m][-1] if alive[m] else np.zeros(0, bool)
+                alive[m].append(_level_mask(b, st, mask, k))
+            except FdpError as exc:
+                if coding != DEFLATED or exc.offset == at:
+                    raise
+                raise FdpError(f"{exc.message} (byte {exc.offset} of the inflated body)",
+                               path, offset=at) from None
     if r.pos != r.end:
         raise r.error(f"{r.end - r.pos} bytes after the last block")
     return _assemble(states, counts, alive, records, fps, tables, fat, visemes, expressions,
                      name, box, path)
+
+
+def _inflate(body: bytes, r: Reader, at: int, k: int, m: int) -> bytes:
+    """A deflated block's body, inflated (an error at the block when it is damaged)."""
+    inflater = zlib.decompressobj()
+    try:
+        out = inflater.decompress(body, MAX_INFLATED)
+    except zlib.error as exc:
+        raise r.error(f"block L{k} M{m}: its deflated body is damaged ({exc})", at) from None
+    if inflater.unconsumed_tail or not inflater.eof or inflater.unused_data:
+        raise r.error(f"block L{k} M{m}: its deflated body is incomplete, too large or "
+                      "followed by other bytes", at)
+    return out
 
 
 def _read_block(b: Reader, st: _MeshState, k: int, m: int, box: np.ndarray, tables,

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import struct
+import zlib
 
 import numpy as np
 
 from facecast.codec.fdp.layout import (
     BLOCK,
     COLOR_MAX,
+    DEFLATED,
     DISPLACEMENT_MAX,
     FIXED,
     LEVEL,
@@ -17,6 +19,7 @@ from facecast.codec.fdp.layout import (
     MESH_UV,
     NO_SELECT,
     ORIGINS,
+    STORED,
     TRANSFORM_FIELDS,
     UV_LIMIT,
     UV_SCALE,
@@ -166,8 +169,9 @@ def _block(face: FaceModel, name: str, lv: MeshLevels, level: int, box: np.ndarr
     return bytes(out)
 
 
-def write_fdp(scalable: ScalableFace) -> tuple[bytes, list[Unit]]:
-    """The .fdp stream of a scalable face and the gBSD units describing it."""
+def write_fdp(scalable: ScalableFace, deflate: bool = True) -> tuple[bytes, list[Unit]]:
+    """The .fdp stream of a scalable face and the gBSD units describing it (``deflate``:
+    each block deflated when that makes it smaller)."""
     face = scalable.face
     n_levels = scalable.n_levels
     if n_levels > 255 or len(face.meshes) > 255:
@@ -202,11 +206,16 @@ def write_fdp(scalable: ScalableFace) -> tuple[bytes, list[Unit]]:
     for k in range(n_levels):
         for name, i in mesh_index.items():
             body = _block(face, name, scalable.levels[name], k, box, rows[name])
+            coding = STORED
+            if deflate:
+                packed = zlib.compress(body, 9)
+                if len(packed) < len(body):
+                    body, coding = packed, DEFLATED
             units.append(Unit(":FDP:Block", len(out), BLOCK.size + len(body), f"L{k} M{i}"))
-            out += BLOCK.pack(k, i, len(body)) + body
+            out += BLOCK.pack(k, i, coding, len(body)) + body
     return bytes(out), units
 
 
-def encode_fdp(scalable: ScalableFace) -> bytes:
+def encode_fdp(scalable: ScalableFace, deflate: bool = True) -> bytes:
     """The .fdp stream of a scalable face."""
-    return write_fdp(scalable)[0]
+    return write_fdp(scalable, deflate)[0]
