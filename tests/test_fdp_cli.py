@@ -10,7 +10,7 @@ import pytest
 
 from facecast.cli import main
 from facecast.codec.face_xml import read_face
-from facecast.codec.fdp import decode_fdp, fdp_gbsd, write_fdp
+from facecast.codec.fdp import decode_fdp, encode_fdp, fdp_gbsd, write_fdp
 from tests.test_fdp_stream import handmade, same_face
 
 
@@ -136,7 +136,9 @@ def test_lod_builds_a_stream_its_gbsd_and_aqos(tmp_path):
     table = aqos.modules[0].contents
     back = decode_fdp(data)
     assert back.n_levels == 2
+    assert all(h == h for h in table["HAUSDORFF_MESH"])  # measured, carried in the stream
     for k in range(2):
         cut = cut_fdp(data, gbsd.read_bytes(), k)
         assert len(cut) == table["BYTES_MESH"][k]
+        assert cut == encode_fdp(back.truncated(k))
         same_face(decode_fdp(cut).level(k), back.level(k))

@@ -4,6 +4,7 @@ and the mesh AQoS of the issue 14 contract."""
 
 from __future__ import annotations
 
+import importlib.util
 import struct
 import zlib
 
@@ -315,3 +316,30 @@ def test_level_distances_vanish_at_the_finest_level(scalable):
     mean, top = level_distances(scalable)
     assert mean[-1] == 0 and top[-1] == 0
     assert np.all(top >= mean) and top[0] > 0
+
+
+def _foreign() -> FaceModel:
+    from facecast.animation.fat import build_fat
+    from tests.foreign_face import build_foreign_face
+
+    made = build_foreign_face()
+    meshes = [Mesh("skin", made.skin_vertices, made.skin_faces),
+              *(Mesh(name, v, f) for name, (v, f) in made.eyes.items())]
+    points = {fp: FeaturePointBinding(mesh, vertex) for fp, (mesh, vertex) in made.points.items()}
+    return build_fat(FaceModel(meshes, points))[0]
+
+
+@pytest.mark.skipif(importlib.util.find_spec("facecast.geometry.lod") is None,
+                    reason="facecast.geometry.lod (the multiresolution simplifier) is absent")
+def test_a_simplified_foreign_face_cuts_exactly():
+    from facecast.geometry.lod import scalable_face
+
+    face = _foreign()
+    data, units = write_fdp(scalable_face(face, [800, 2500, face.n_faces]))
+    gbsd = fdp_gbsd(units)
+    full = decode_fdp(data)
+    assert full.n_levels == 3 and full.n_triangles(2) == face.n_faces
+    for level in range(3):
+        cut = cut_fdp(data, gbsd, level)
+        assert cut == encode_fdp(full.truncated(level))
+        same_face(decode_fdp(cut).level(level), full.level(level))

@@ -89,38 +89,32 @@ def cut_fdp(data: bytes, gbsd: bytes, level: int) -> bytes:
     return adapt_fdp(data, gbsd, level)[0]
 
 
-def _samples(face) -> np.ndarray:
-    """Points on a face's surfaces: vertices of triangles, edge midpoints and centroids."""
-    parts = []
+def _soup(face) -> tuple[np.ndarray, np.ndarray]:
+    """All meshes of a face as one vertex and triangle list."""
+    vertices, faces, start = [], [], 0
     for mesh in face.meshes.values():
-        if not len(mesh.faces):
-            continue
-        tri = mesh.vertices[mesh.faces]
-        parts += [tri.reshape(-1, 3), (tri + np.roll(tri, 1, axis=1)).reshape(-1, 3) / 2,
-                  tri.mean(axis=1)]
-    return np.concatenate(parts) if parts else np.zeros((0, 3))
+        vertices.append(mesh.vertices)
+        faces.append(mesh.faces + start)
+        start += mesh.n_vertices
+    return np.concatenate(vertices), np.concatenate(faces)
 
 
 def level_distances(scalable: ScalableFace) -> tuple[np.ndarray, np.ndarray]:
-    """Per level, the mean and the largest distance between its surface and the finest
-    level's, over the face's size (bounding-box diagonal), measured on surface samples
-    (corners, edge midpoints and centroids of the triangles, nearest sample on the other
-    side: an approximation from above of the point-to-surface distances)."""
-    from scipy.spatial import cKDTree
+    """Per level, the mean and the Hausdorff distance between its surface and the finest
+    level's, over the face's size (bounding-box diagonal), as facecast.geometry.distance
+    measures them (exact point-to-triangle distances of surface samples, both ways)."""
+    from facecast.geometry.distance import symmetric_distance
 
-    fine = _samples(scalable.face)
+    full_v, full_f = _soup(scalable.face)
     size = float(np.linalg.norm(np.diff(scalable.face.bounds, axis=0))) or 1.0
-    fine_tree = cKDTree(fine)
     means, tops = np.zeros(scalable.n_levels), np.zeros(scalable.n_levels)
-    for level in range(scalable.n_levels):
-        coarse = _samples(scalable.level(level))
-        if not len(coarse) or not len(fine):
+    for level in range(scalable.n_levels - 1):
+        v, f = _soup(scalable.level(level))
+        if not len(f) or not len(full_f):
             means[level] = tops[level] = np.nan
             continue
-        a = fine_tree.query(coarse)[0]
-        b = cKDTree(coarse).query(fine)[0]
-        means[level] = (a.sum() + b.sum()) / (len(a) + len(b)) / size
-        tops[level] = max(a.max(), b.max()) / size
+        mean, top = symmetric_distance(v, f, full_v, full_f)
+        means[level], tops[level] = mean / size, top / size
     return means, tops
 
 
