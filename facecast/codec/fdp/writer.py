@@ -34,7 +34,11 @@ from facecast.codec.gbsd import Parameter, Unit
 from facecast.model.face_model import FaceModel
 from facecast.model.scalable_face import MeshLevels, ScalableFace
 
-__all__ = ["encode_fdp", "stream_rows", "write_fdp"]
+__all__ = ["DEFLATE_LEVEL", "encode_fdp", "stream_rows", "write_fdp"]
+
+#: zlib's level for the blocks: on the 20,000-triangle default face level 9 saves 0.2 % over
+#: 6 for five times the time.
+DEFLATE_LEVEL = 6
 
 
 def _text(value: str, width: int, what: str) -> bytes:
@@ -208,7 +212,7 @@ def write_fdp(scalable: ScalableFace, deflate: bool = True) -> tuple[bytes, list
             body = _block(face, name, scalable.levels[name], k, box, rows[name])
             coding = STORED
             if deflate:
-                packed = zlib.compress(body, 9)
+                packed = zlib.compress(body, DEFLATE_LEVEL)
                 if len(packed) < len(body):
                     body, coding = packed, DEFLATED
             units.append(Unit(":FDP:Block", len(out), BLOCK.size + len(body), f"L{k} M{i}"))
