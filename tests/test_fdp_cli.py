@@ -142,3 +142,14 @@ def test_lod_builds_a_stream_its_gbsd_and_aqos(tmp_path):
         assert len(cut) == table["BYTES_MESH"][k]
         assert cut == encode_fdp(back.truncated(k))
         same_face(decode_fdp(cut).level(k), back.level(k))
+
+
+def test_level_on_a_plain_face_definition_is_refused(tmp_path, capsys):
+    from facecast.codec.face_xml import write_face
+    from facecast.model.default_face import default_face
+
+    face = tmp_path / "f.xml"
+    write_face(default_face(500), face)
+    out = tmp_path / "f2d.xml"
+    assert main(["face2d", str(face), "--level", "1", "-o", str(out)]) == 2
+    assert "only a .fdp stream has levels" in capsys.readouterr().err and not out.exists()
