@@ -6,7 +6,10 @@
   coordinates, compression level 7; the glTF JSON around it adds a few hundred bytes);
 - level extraction time by the engine (gBSD -> fdp-levels.xsl -> gBSDtoBin; target <= 10 ms
   for any level), and the decode / truncate / re-encode round it replaces;
-- encode and decode times of the whole stream.
+- encode and decode times of the whole stream;
+- the chapter's PDA table redone for our face: triangles, bytes and 3D playback frames per
+  second per level (deformation and software rendering at the PDA profile's 240x320, on this
+  machine; the chapter's Dell Axim played 1,790 polygons at 10 fps, 8,882 at 3 fps).
 Levels come from facecast.geometry.lod when it is there; otherwise from a hand-made vertex
 prefix (levels with holes: their bytes are still the bytes of those vertices and triangles).
 Run: python benchmarks/bench_fdp.py [TRIANGLES,...]  (default 1000,5000,20000)
@@ -22,7 +25,7 @@ from timing import best_of
 
 from facecast.adaptation.mesh import cut_fdp, level_distances
 from facecast.animation.fat import build_fat
-from facecast.codec.fdp import decode_fdp, encode_fdp, fdp_gbsd, write_fdp
+from facecast.codec.fdp import decode_fdp, encode_fdp, fdp_gbsd, fdp_outline, write_fdp
 from facecast.model.default_face import default_face
 from facecast.model.face_model import FaceModel
 from facecast.model.scalable_face import MeshLevels, ScalableFace
@@ -120,6 +123,26 @@ def draco_bytes(face: FaceModel) -> int | None:
     return total
 
 
+def playback_fps(face: FaceModel, frames: int = 25, size: tuple[int, int] = (240, 320)
+                 ) -> float:
+    """Frames per second of deforming and rendering a jaw-and-lips animation on a level."""
+    import time
+
+    from facecast.model.fap_sequence import FapSequence
+    from facecast.player.render3d import render_animation
+
+    values = np.zeros((frames, 68))
+    mask = np.zeros((frames, 68), bool)
+    mask[:, [2, 3, 4, 11, 12]] = True
+    values[:, 2] = 400 * np.sin(np.linspace(0, np.pi, frames))
+    seq = FapSequence(values, mask, 25.0, "talk")
+    for _ in render_animation(face, seq, *size):
+        break  # warm up (numba, buffers)
+    t0 = time.perf_counter()
+    count = sum(1 for _ in render_animation(face, seq, *size))
+    return count / (time.perf_counter() - t0)
+
+
 def geometry_only(scalable: ScalableFace) -> ScalableFace:
     """The same levels without the FAT and high-level definitions."""
     face = scalable.face
@@ -161,6 +184,12 @@ def main() -> None:
               f"{redo_ms:>12.1f}  {100 * hd:>8.3f} %")
     print("cut: gBSD -> XSLT -> gBSDtoBin (target <= 10 ms); re-encode: decode, truncate and "
           "encode the same level; .fdp geom: without the FAT and visemes/expressions")
+    print("PDA table (chapter 12.4.2), our face at 240x320:")
+    print("level  triangles     bytes  3D fps")
+    for level in range(scalable.n_levels):
+        face = scalable.level(level)
+        print(f"{level:>5}  {face.n_faces:>9,}  {fdp_outline(data).level_bytes(level):>8,}  "
+              f"{playback_fps(face):>6.1f}")
 
 
 if __name__ == "__main__":

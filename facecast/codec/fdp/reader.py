@@ -99,9 +99,10 @@ def fdp_outline(data: bytes, path: str | os.PathLike | None = None) -> FdpOutlin
     n_levels, n_meshes, box, name = _header(r)
     records = tuple(LevelRecord(*r.unpack(LEVEL, f"level record {k}")) for k in range(n_levels))
     defs_start = r.pos
-    meshes = tuple(_mesh_defs(r, n_meshes))
-    _skip_rest_of_definitions(r)
-    definitions = (defs_start, r.pos - defs_start)
+    defs_end = _definitions_end(r)
+    meshes = tuple(_mesh_defs(Reader(data, path, r.pos, defs_end), n_meshes))
+    r.pos = defs_end  # the rest of the definitions is not needed for the outline
+    definitions = (defs_start, defs_end - defs_start)
     blocks = []
     for k in range(n_levels):
         for m in range(n_meshes):
@@ -133,21 +134,25 @@ def _mesh_defs(r: Reader, n_meshes: int) -> list[tuple[str, int, str | None]]:
     return out
 
 
-def _skip_rest_of_definitions(r: Reader) -> None:
-    """Walk feature points, tables and high-level definitions (framing only)."""
-    _read_rest(r, None)
+def _definitions_end(r: Reader) -> int:
+    """Read the definitions' length; the offset where they end (checked to be in the stream)."""
+    at = r.pos
+    length = r.u32("the length of the definitions")
+    if r.pos + length > r.end:
+        raise r.error(f"truncated: the definitions need {length} bytes and "
+                      f"{r.end - r.pos} remain", at)
+    return r.pos + length
 
 
-def _read_rest(r: Reader, meshes: list[str] | None):
+def _read_rest(r: Reader, meshes: list[str]):
     n_fp = r.u16("the feature point count")
     fps = {}
     for _ in range(n_fp):
         at = r.pos
         group, index, mesh, vertex = r.unpack(_FP, "a feature point")
-        if meshes is not None:
-            if mesh >= len(meshes):
-                raise r.error(f"feature point {group}.{index} names mesh {mesh}", at)
-            fps[f"{group}.{index}"] = (meshes[mesh], vertex, at)
+        if mesh >= len(meshes):
+            raise r.error(f"feature point {group}.{index} names mesh {mesh}", at)
+        fps[f"{group}.{index}"] = (meshes[mesh], vertex, at)
     tables = []
     for t in range(r.u16("the table count")):
         at = r.pos
@@ -212,9 +217,16 @@ def decode_fdp(data: bytes, path: str | os.PathLike | None = None) -> ScalableFa
     r = Reader(data, path)
     n_levels, n_meshes, box, name = _header(r)
     records = [LevelRecord(*r.unpack(LEVEL, f"level record {k}")) for k in range(n_levels)]
-    defs = _mesh_defs(r, n_meshes)
+    defs_at = r.pos
+    defs_end = _definitions_end(r)
+    rest = Reader(data, path, r.pos, defs_end)
+    defs = _mesh_defs(rest, n_meshes)
     names = [d[0] for d in defs]
-    fps, tables, (visemes, expressions) = _read_rest(r, names)
+    fps, tables, (visemes, expressions) = _read_rest(rest, names)
+    if rest.pos != defs_end:
+        raise rest.error(f"the definitions (from byte {defs_at}) have {defs_end - rest.pos} "
+                         "bytes after their data")
+    r.pos = defs_end
     states = [_MeshState(n, f, t, [], [], [], []) for n, f, t in defs]
     counts = np.zeros((n_meshes, n_levels), np.int64)
     alive: list[list[np.ndarray]] = [[] for _ in range(n_meshes)]

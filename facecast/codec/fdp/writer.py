@@ -204,8 +204,8 @@ def write_fdp(scalable: ScalableFace, deflate: bool = True) -> tuple[bytes, list
         out += LEVEL.pack(scalable.n_triangles(k), scalable.n_vertices(k),
                           scalable.errors[k], hausdorff[k])
     defs = _definitions(face, mesh_index)
-    units.append(Unit(":FDP:Definitions", len(out), len(defs), "definitions"))
-    out += defs
+    units.append(Unit(":FDP:Definitions", len(out), 4 + len(defs), "definitions"))
+    out += struct.pack("<I", len(defs)) + defs
     rows = {name: stream_rows(scalable.levels[name], name) for name in face.meshes}
     for k in range(n_levels):
         for name, i in mesh_index.items():
