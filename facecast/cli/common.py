@@ -202,9 +202,11 @@ def scalable_level(path: str | os.PathLike, level: str | int | None = None):
     index or triangle count, None for the finest); ``--level`` on any other face is refused."""
     from facecast.codec.fdp.levels import choose_level
 
-    loaded = registry().load(path, "face", "fdp", hint={"face2d": "render --mode 2d"})
-    if hasattr(loaded, "n_levels"):
+    found = registry().identify(path)
+    if found is not None and found.name == "fdp":
+        loaded = registry().load(path, "fdp")
         return loaded.level(choose_level(loaded, level))
+    loaded = registry().load(path, "face", hint={"face2d": "render --mode 2d"})
     if level is not None:
         raise OptionError("level", f"{path} is a face definition with one resolution; only a "
                           ".fdp stream has levels", str(level))

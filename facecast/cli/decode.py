@@ -23,9 +23,10 @@ def run(args: argparse.Namespace) -> int:
 
     out = output(args, data_on_stdout=args.output == STDIO)
     check_outputs([args.output], [args.input])
-    loaded = registry().load(input_source(args.input), "fba", "fdp", reader="decode",
-                             hint={"fap": "encode"})
-    if hasattr(loaded, "n_levels"):  # a .fdp stream: a level as a face definition
+    source = input_source(args.input)
+    found = registry().identify(source)
+    if found is not None and found.name == "fdp":  # a level as a face definition
+        loaded = registry().load(source, "fdp", reader="decode")
         from facecast.codec.face_xml import face_to_xml
         from facecast.codec.fdp.levels import choose_level
 
@@ -38,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     if args.level is not None:
         raise OptionError("level", "picks a level of a .fdp stream; an .fba bitstream has "
                           "none", args.level)
-    seq = loaded
+    seq = registry().load(source, "fba", reader="decode", hint={"fap": "encode"})
     write_output(args.output, format_fap(seq).encode("utf-8"))
     out.say(f"wrote {shown(args.output)}  ({seq.n_frames} frames at {seq.fps:g} fps, "
             f"{len(seq.active_faps())} FAPs)")

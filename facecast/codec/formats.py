@@ -267,7 +267,7 @@ CODEC_FORMATS: tuple[FileFormat, ...] = (
                describe.describe_fap, describe.fap_text),
     FileFormat("face", "face definition (FDP)", (".xml",), _face_definition, _load_face,
                describe.describe_face, describe.face_text),
-    FileFormat("fdp", "scalable face definition stream (.fdp)", (".fdp",), _fdp, _load_fdp,
+    FileFormat("fdp", "scalable face definition stream", (".fdp",), _fdp, _load_fdp,
                _describe_fdp, _fdp_text),
     FileFormat("gbsd", "MPEG-21 gBSD (bitstream syntax description)", (".gbsd.xml",), _gbsd,
                _load_gbsd, describe.describe_gbsd, describe.gbsd_text),
