@@ -32,7 +32,7 @@ from scipy.spatial import cKDTree
 
 from facecast.errors import FacecastError
 from facecast.geometry.clusters import cluster_mesh
-from facecast.geometry.collapse import Collapses, collapse_mesh, faces_at
+from facecast.geometry.collapse import Collapses, collapse_mesh, faces_at, reference_normals
 from facecast.geometry.distance import symmetric_distance
 from facecast.geometry.simplify import budget
 from facecast.model.face_model import (
@@ -44,8 +44,8 @@ from facecast.model.face_model import (
 )
 from facecast.model.scalable_face import ScalableFace
 
-__all__ = ["PROXIMITY_REACH", "RESIST", "carry_tables", "fat_weights", "level_errors",
-           "proximity_weights", "reduce_face", "scalable_face"]
+__all__ = ["PROXIMITY_REACH", "RESIST", "carry_tables", "fat_weights", "level_distances",
+           "level_errors", "proximity_weights", "reduce_face", "scalable_face"]
 
 #: How much more a fully animated vertex costs to remove than a still one (1 + RESIST times).
 RESIST = 4.0
@@ -130,20 +130,29 @@ def _reordered(mesh: Mesh, order: np.ndarray, faces: np.ndarray) -> Mesh:
                 source=mesh.source)
 
 
-def _collapse_all(face: FaceModel, coarsest: dict[str, int],
-                  weights: dict[str, np.ndarray]) -> dict[str, Collapses]:
+def _collapse_all(face: FaceModel, coarsest: dict[str, int], weights: dict[str, np.ndarray],
+                  normals: dict[str, np.ndarray]) -> dict[str, Collapses]:
     pins = _pinned(face)
     return {name: collapse_mesh(mesh.vertices, mesh.faces, coarsest[name], pins[name],
-                                RESIST * weights[name])
+                                RESIST * weights[name], normals=normals[name])
             for name, mesh in face.meshes.items()}
+
+
+def _normals(face: FaceModel) -> dict[str, np.ndarray]:
+    return {name: reference_normals(m.vertices, m.faces) for name, m in face.meshes.items()}
 
 
 def reduce_face(face: FaceModel, triangles: int) -> FaceModel:
     """The face brought to about ``triangles`` triangles by the same collapses (survivors in
     their original order and place); its tables, feature points, colours and UVs carried."""
+    return _reduce(face, triangles, _normals(face))[0]
+
+
+def _reduce(face: FaceModel, triangles: int, normals: dict[str, np.ndarray]
+            ) -> tuple[FaceModel, dict[str, np.ndarray]]:
     targets = budget(face, int(triangles))
     weights = fat_weights(face) if face.tables else proximity_weights(face)
-    records = _collapse_all(face, targets, weights)
+    records = _collapse_all(face, targets, weights, normals)
     meshes, maps = [], {}
     for name, mesh in face.meshes.items():
         record = records[name]
@@ -157,16 +166,18 @@ def reduce_face(face: FaceModel, triangles: int) -> FaceModel:
         meshes.append(_reordered(mesh, order, maps[name][faces]))
     points = {fp: FeaturePointBinding(b.mesh, int(maps[b.mesh][b.vertex]))
               for fp, b in face.feature_points.items()}
-    return FaceModel(meshes, points, carry_tables(face, maps), visemes=face.visemes,
-                     expressions=face.expressions, name=face.name)
+    out = FaceModel(meshes, points, carry_tables(face, maps), visemes=face.visemes,
+                    expressions=face.expressions, name=face.name)
+    return out, {name: normals[name][maps[name] >= 0] for name in face.meshes}
 
 
 def scalable_face(face: FaceModel, levels: Sequence[int]) -> ScalableFace:
     """The face as a multiresolution face with one level per triangle count in ``levels``
     (total over all meshes, coarse to fine); see the module documentation."""
     levels = _check_levels(levels)
+    normals = _normals(face)  # the input's sides, which no level may turn a triangle from
     if face.n_faces > levels[-1]:
-        face = reduce_face(face, levels[-1])
+        face, normals = _reduce(face, levels[-1], normals)
     if not face.tables:
         from facecast.animation.fat import build_fat
 
@@ -174,7 +185,7 @@ def scalable_face(face: FaceModel, levels: Sequence[int]) -> ScalableFace:
     # the finest level is the face itself; the coarser ones take their share of it
     targets = [budget(face, t) for t in levels[:-1]]
     targets.append({name: mesh.n_faces for name, mesh in face.meshes.items()})
-    records = _collapse_all(face, targets[0], fat_weights(face))
+    records = _collapse_all(face, targets[0], fat_weights(face), normals)
     first: dict[str, list[int]] = {name: [] for name in face.meshes}
     for b in face.feature_points.values():
         first[b.mesh].append(b.vertex)
@@ -206,12 +217,21 @@ def _soup(face: FaceModel) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(vertices), np.concatenate(faces)
 
 
-def level_errors(scalable: ScalableFace) -> np.ndarray:
-    """Geometric error of every level over the face's size (0 for the finest)."""
+def level_distances(scalable: ScalableFace, exact: bool = False
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and Hausdorff distance of every level to the finest, over the face's size (0 for
+    the finest); ``exact``: proven nearest triangles (slower; see ``distance``)."""
     full_v, full_f = _soup(scalable.face)
     size = float(np.linalg.norm(np.ptp(scalable.face.bounds, axis=0))) or 1.0
-    out = np.zeros(scalable.n_levels)
+    mean, worst = np.zeros(scalable.n_levels), np.zeros(scalable.n_levels)
     for level in range(scalable.n_levels - 1):
         v, f = _soup(scalable.level(level))
-        out[level] = symmetric_distance(v, f, full_v, full_f)[0] / size
-    return out
+        m, h = symmetric_distance(v, f, full_v, full_f, exact=exact)
+        mean[level], worst[level] = m / size, h / size
+    return mean, worst
+
+
+def level_errors(scalable: ScalableFace) -> np.ndarray:
+    """Geometric error of every level over the face's size (0 for the finest): the mean of
+    ``level_distances``."""
+    return level_distances(scalable)[0]
