@@ -61,6 +61,12 @@ PROCESSING_BUDGETS: Mapping[int, float] = MappingProxyType(
     {1: 300.0, 2: 700.0, 3: 1200.0, 4: 2000.0, 5: math.inf})
 #: The class of a terminal whose UED says nothing about processing.
 DEFAULT_PROCESSING_CLASS = 5
+#: Seconds a user waits for a Digital Item's face before the animation starts, when the UED
+#: gives no facecast:StartupDelay.
+DEFAULT_STARTUP_DELAY = 10.0
+#: The face's size in pixels (its bounding box's diagonal shown across the display's shorter
+#: side) when the display is unknown: the shorter side of a 4K display.
+DEFAULT_FACE_PIXELS = 2160.0
 
 _SCHEMA_PACKAGE = "facecast.schemas"
 _SCHEMA_RESOURCE = "ued.xsd"
@@ -101,6 +107,9 @@ class Context:
     animation_emphasis: float        # 0..1, default 1.0
     decoding: frozenset[str] = frozenset()  # Decoding Format names ("MPEG-4 FBA", "SVG")
     refresh_rate: float | None = None       # Hz, of the display mode read
+    triangle_rate: float = math.inf         # triangles/s the face renderer draws (inf: no
+    #                                         limit known)
+    startup_delay: float = DEFAULT_STARTUP_DELAY  # s the user waits for the face to arrive
 
     def __post_init__(self) -> None:
         problems = []
@@ -112,6 +121,10 @@ class Context:
             problems.append("processing_budget must be >= 0")
         if not (self.bandwidth >= 0):
             problems.append("bandwidth must be >= 0")
+        if not (self.triangle_rate > 0):
+            problems.append("triangle_rate must be > 0")
+        if not (0 < self.startup_delay < math.inf):
+            problems.append("startup_delay must be a finite number of seconds > 0")
         if not (0.0 <= self.animation_emphasis <= 1.0):
             problems.append("animation_emphasis must lie in 0..1")
         if self.display is not None and not (len(self.display) == 2
@@ -131,7 +144,9 @@ class Context:
         (1.0 when running on batteries); BATTERY_SECONDS (inf unless on batteries with a known
         time); RENDER_3D, RENDER_2D, RENDER_SVG (1.0 when the mode is listed, or when the UED
         lists none); ROI_<REGION> for every loa.REGIONS name (1.0 when in the region of
-        interest).
+        interest); TRIANGLE_RATE (triangles/s, the rendering budget), FACE_PIXELS (the face's
+        size on the display: the display's shorter side, DEFAULT_FACE_PIXELS when unknown),
+        STARTUP_DELAY (s).
         """
         width, height = (float(v) for v in self.display) if self.display else (math.inf,
                                                                                 math.inf)
@@ -150,6 +165,10 @@ class Context:
                                 if on_batteries and self.battery_seconds is not None
                                 else math.inf),
         }
+        values["TRIANGLE_RATE"] = float(self.triangle_rate)
+        values["FACE_PIXELS"] = (float(min(self.display)) if self.display
+                                 else DEFAULT_FACE_PIXELS)
+        values["STARTUP_DELAY"] = float(self.startup_delay)
         for mode in RENDERING_MODES:
             values[f"RENDER_{mode.upper()}"] = (
                 1.0 if not self.rendering or mode in self.rendering else 0.0)
@@ -276,6 +295,9 @@ def _hint(message: str) -> str:
     return message
 
 
+#: facecast's extension elements of the UED, all read in the user's presentation preferences.
+_EXTENSION_ELEMENTS = ("RegionOfInterest", "StartupDelay")
+
 _TYPE_HINTS = {
     "BitRateType": "a bit rate in bit/s: a non-negative integer",
     "ZeroToOneType": "a number from 0 to 1",
@@ -348,10 +370,11 @@ class _Reader:
         self._check_extension_elements()
         terminal = self._first("TerminalsType", "Terminal")
         display, refresh_rate = self._display(terminal)
-        rendering, processing_class = self._rendering(terminal)
+        rendering, processing_class, triangle_rate = self._rendering(terminal)
         on_batteries, battery_seconds = self._power(terminal)
         bandwidth, capacity = self._network(self._first("NetworksType", "Network"))
-        emphasis, roi = self._user(self._first("UsersType", "User"))
+        user = self._first("UsersType", "User")
+        emphasis, roi = self._user(user)
         return Context(
             name=name, display=display, rendering=rendering,
             processing_class=processing_class,
@@ -359,23 +382,25 @@ class _Reader:
             running_on_batteries=on_batteries, battery_seconds=battery_seconds,
             bandwidth=bandwidth, capacity=capacity, region_of_interest=roi,
             animation_emphasis=emphasis, decoding=self._decoding(terminal),
-            refresh_rate=refresh_rate)
+            refresh_rate=refresh_rate, triangle_rate=triangle_rate,
+            startup_delay=self._startup_delay(user))
 
     def _check_extension_elements(self) -> None:
         """facecast elements only where they are read (a misplaced one would be ignored)."""
         for element in self.root.iter(f"{{{FACECAST_NS}}}*"):
             local = etree.QName(element).localname
-            if local != "RegionOfInterest":
+            if local not in _EXTENSION_ELEMENTS:
                 raise self._error(f"unknown facecast extension element facecast:{local} "
-                                  f"(namespace {FACECAST_NS}): the only element is "
-                                  "facecast:RegionOfInterest", element)
+                                  f"(namespace {FACECAST_NS}): the elements are "
+                                  + ", ".join(f"facecast:{e}" for e in _EXTENSION_ELEMENTS),
+                                  element)
             parent = element.getparent()
             in_preferences = (
                 parent.tag == f"{{{DIA_NS}}}UserCharacteristic"
                 and _xsi_type(parent) == (DIA_NS, "PresentationPreferencesType")
             ) or parent.tag == f"{{{DIA_NS}}}GraphicsPresentationPreferences"
             if not in_preferences:
-                raise self._error("facecast:RegionOfInterest belongs in a dia:UserCharacteristic "
+                raise self._error(f"facecast:{local} belongs in a dia:UserCharacteristic "
                                   "xsi:type=\"PresentationPreferencesType\" or its "
                                   "dia:GraphicsPresentationPreferences", element)
 
@@ -395,18 +420,30 @@ class _Reader:
         size = (int(resolution.get("horizontal")), int(resolution.get("vertical")))
         return size, _number(mode, "refreshRate")
 
-    def _rendering(self, terminal: etree._Element | None) -> tuple[frozenset[str], int]:
+    def _rendering(self, terminal: etree._Element | None
+                   ) -> tuple[frozenset[str], int, float]:
         capabilities = self._typed(terminal, "TerminalCapability", FACECAST_NS,
                                    "FaceRenderingType")
         if len(capabilities) > 1:
             raise self._error("a Terminal may hold one TerminalCapability xsi:type="
                               "\"facecast:FaceRenderingType\", not several", capabilities[1])
         if not capabilities:
-            return frozenset(), DEFAULT_PROCESSING_CLASS
+            return frozenset(), DEFAULT_PROCESSING_CLASS, math.inf
         capability = capabilities[0]
         modes = frozenset((capability.get("renderingModes") or "").split())
         level = capability.get("processingClass")
-        return modes, int(level) if level is not None else DEFAULT_PROCESSING_CLASS
+        rate = _number(capability, "triangleRate")
+        return (modes, int(level) if level is not None else DEFAULT_PROCESSING_CLASS,
+                math.inf if rate is None else rate)
+
+    def _startup_delay(self, user: etree._Element | None) -> float:
+        """facecast:StartupDelay of the user's presentation preferences (the first)."""
+        for p in self._typed(user, "UserCharacteristic", DIA_NS, "PresentationPreferencesType"):
+            found = p.xpath("facecast:StartupDelay | dia:GraphicsPresentationPreferences"
+                            "/facecast:StartupDelay", namespaces=_NS)
+            if found:
+                return float(found[0].text.strip())
+        return DEFAULT_STARTUP_DELAY
 
     def _power(self, terminal: etree._Element | None) -> tuple[bool, float | None]:
         power = self._typed(terminal, "TerminalCapability", DIA_NS, "PowerCharacteristicsType")

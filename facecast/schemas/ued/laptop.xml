@@ -29,7 +29,8 @@
         <TerminalCapability xsi:type="PowerCharacteristicsType" runningOnBatteries="true"
                             batteryTimeRemaining="7200"/>
         <TerminalCapability xsi:type="facecast:FaceRenderingType" renderingModes="3d 2d svg"
-                            processingClass="4"/>
+                            processingClass="4"
+                            triangleRate="20000000"/>
       </Terminal>
     </UsageEnvironmentProperty>
     <UsageEnvironmentProperty xsi:type="NetworksType">

@@ -28,7 +28,8 @@
         </TerminalCapability>
         <TerminalCapability xsi:type="PowerCharacteristicsType" runningOnBatteries="false"/>
         <TerminalCapability xsi:type="facecast:FaceRenderingType" renderingModes="3d 2d svg"
-                            processingClass="5"/>
+                            processingClass="5"
+                            triangleRate="200000000"/>
       </Terminal>
     </UsageEnvironmentProperty>
     <UsageEnvironmentProperty xsi:type="NetworksType">

@@ -29,7 +29,8 @@
         <TerminalCapability xsi:type="PowerCharacteristicsType" runningOnBatteries="true"
                             batteryTimeRemaining="3600"/>
         <TerminalCapability xsi:type="facecast:FaceRenderingType" renderingModes="2d"
-                            processingClass="2"/>
+                            processingClass="2"
+                            triangleRate="18000"/>
       </Terminal>
     </UsageEnvironmentProperty>
     <UsageEnvironmentProperty xsi:type="NetworksType">

@@ -29,7 +29,8 @@
         <TerminalCapability xsi:type="PowerCharacteristicsType" runningOnBatteries="true"
                             batteryTimeRemaining="10800"/>
         <TerminalCapability xsi:type="facecast:FaceRenderingType" renderingModes="svg"
-                            processingClass="1"/>
+                            processingClass="1"
+                            triangleRate="12000"/>
       </Terminal>
     </UsageEnvironmentProperty>
     <UsageEnvironmentProperty xsi:type="NetworksType">

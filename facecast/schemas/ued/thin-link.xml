@@ -29,7 +29,8 @@
         </TerminalCapability>
         <TerminalCapability xsi:type="PowerCharacteristicsType" runningOnBatteries="false"/>
         <TerminalCapability xsi:type="facecast:FaceRenderingType" renderingModes="2d svg"
-                            processingClass="4"/>
+                            processingClass="4"
+                            triangleRate="50000"/>
       </Terminal>
     </UsageEnvironmentProperty>
     <UsageEnvironmentProperty xsi:type="NetworksType">
@@ -53,6 +54,7 @@
             <TextureEmphasis>1.0</TextureEmphasis>
             <AnimationEmphasis>1.0</AnimationEmphasis>
             <facecast:RegionOfInterest>jaw eyes</facecast:RegionOfInterest>
+            <facecast:StartupDelay>60</facecast:StartupDelay>
           </GraphicsPresentationPreferences>
         </UserCharacteristic>
       </User>
