@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from facecast.codec.formats import FileFormat, Source, dia_description
+from facecast.codec.formats import FileFormat, Source, dia_description, xml_root
 
 
 def _aqos(head: bytes) -> bool:
@@ -133,6 +133,99 @@ def _ucd_text(facts: dict) -> list[str]:
     return out
 
 
+def _didl(head: bytes) -> bool:
+    return xml_root(head) == "DIDL"
+
+
+def _load_didl(source: Source):
+    from facecast.adaptation.didl import item_from_xml
+
+    return item_from_xml(source.data(), source.name)
+
+
+def _describe_didl(source: Source) -> dict:
+    from facecast.adaptation.didl import item_from_xml
+
+    item = item_from_xml(source.data(), source.name)
+    base = source.path.parent if source.path is not None else None
+    streams = [_stream_facts(s, base) for s in item.streams]
+    decision = None
+    if item.decision is not None:
+        decision = {"context": item.decision.context, "feasible": item.decision.feasible,
+                    "choices": {pin: label or value for pin, value, label in
+                                item.decision.choices}}
+    return {"kind": "MPEG-21 Digital Item (DIDL)", "id": item.id, "streams": streams,
+            "decision": decision}
+
+
+def _stream_facts(stream, base) -> dict:
+    """A stream of an item: its files, their sizes, and what its AQoS offers."""
+    from facecast.adaptation.decision import LookUpTable, aqos_from_xml
+    from facecast.adaptation.didl import resolve_ref
+    from facecast.errors import FacecastError
+
+    facts: dict = {"role": stream.role, "ref": stream.ref, "mime_type": stream.mime_type,
+                   "gbsd": stream.gbsd, "aqos": stream.aqos, "bytes": None, "pins": None,
+                   "levels": None}
+    if base is None:
+        return facts
+    try:
+        facts["bytes"] = resolve_ref(base, stream.ref).stat().st_size
+    except (FacecastError, OSError) as exc:
+        facts["missing"] = str(exc)
+    if stream.aqos is None:
+        return facts
+    try:
+        aqos = aqos_from_xml(resolve_ref(base, stream.aqos).read_bytes(), stream.aqos)
+    except (FacecastError, OSError) as exc:
+        facts["aqos_error"] = str(exc)
+        return facts
+    facts["pins"] = {p.id: list(p.labels) or [f"{v:g}" for v in p.values]
+                     for p in aqos.decision_pins()}
+    level = aqos.pins.get("MESH_LEVEL")
+    if level is not None:
+        table = next((m for m in aqos.modules if isinstance(m, LookUpTable)
+                      and m.axes == ("MESH_LEVEL",)), None)
+        rows = []
+        for k, v in enumerate(level.values):
+            row = {"level": level.label(v)}
+            for name, key in (("TRIANGLES_MESH", "triangles"), ("VERTICES_MESH", "vertices"),
+                              ("BYTES_MESH", "bytes"), ("ERROR_MESH", "error")):
+                if table is not None and name in table.contents:
+                    row[key] = float(table.contents[name][k])
+            rows.append(row)
+        facts["levels"] = rows
+    return facts
+
+
+def _didl_text(facts: dict) -> list[str]:
+    out = [f"file:      {facts['file']}", f"kind:      {facts['kind']}",
+           f"item:      {facts['id']}"]
+    for s in facts["streams"]:
+        size = f", {s['bytes']:,} bytes" if s.get("bytes") is not None else ""
+        out.append(f"{s['role']}:" + " " * (10 - len(s["role"])) + f"{s['ref']} "
+                   f"({s['mime_type']}{size})")
+        out.append(f"  gBSD {s['gbsd'] or '-'}, AQoS {s['aqos'] or '-'}")
+        for key in ("missing", "aqos_error"):
+            if s.get(key):
+                out.append(f"  {key.replace('_', ' ')}: {s[key]}")
+        for row in s.get("levels") or []:
+            figures = [f"{row[k]:,.0f} {k}" for k in ("triangles", "vertices", "bytes")
+                       if k in row]
+            if "error" in row:
+                figures.append(f"error {row['error']:.4g} of the face's size")
+            out.append(f"  level {row['level']}: " + ", ".join(figures))
+        if s.get("pins"):
+            out.append("  AQoS pins: " + "; ".join(f"{k} {' '.join(v)}"
+                                                   for k, v in s["pins"].items()))
+    if facts.get("decision"):
+        d = facts["decision"]
+        out.append(f"adapted:   for {d['context']}"
+                   + ("" if d["feasible"] else " (no choice met every limit)") + ": "
+                   + ", ".join(f"{k} {v}" for k, v in d["choices"].items()))
+    return out
+
+
 ADAPTATION_FORMATS: tuple[FileFormat, ...] = (
     FileFormat("aqos", "MPEG-21 AQoS (adaptation QoS of a stream)", (".aqos.xml",), _aqos,
                _load_aqos, _describe_aqos, _aqos_text),
@@ -140,4 +233,6 @@ ADAPTATION_FORMATS: tuple[FileFormat, ...] = (
                _describe_ued, _ued_text),
     FileFormat("ucd", "MPEG-21 universal constraints (UCD)", (".ucd.xml",), _ucd, _load_ucd,
                _describe_ucd, _ucd_text),
+    FileFormat("didl", "MPEG-21 Digital Item (DIDL)", (".didl.xml",), _didl, _load_didl,
+               _describe_didl, _didl_text),
 )

@@ -25,7 +25,7 @@ from facecast.errors import FacecastError
 __all__ = ["COMMANDS", "build_parser", "main"]
 
 #: The command modules, in the order ``facecast --help`` lists them.
-COMMANDS: tuple[str, ...] = ("info", "encode", "adapt", "decode", "fat", "pose", "demo",
+COMMANDS: tuple[str, ...] = ("info", "encode", "adapt", "package", "decode", "fat", "pose", "demo",
                              "render", "play", "face2d", "svg", "serve", "fetch", "capture",
                              "say", "lipsync", "gaze", "mix", "express", "profiles")
 

@@ -12,13 +12,23 @@ from facecast.cli.common import (
     no_stdio,
     output,
     print_json,
+    registry,
 )
 from facecast.errors import FacecastError
 
 
 def run(args: argparse.Namespace) -> int:
-    """Adapt a scalable FAP stream to a device's context (MPEG-21 DIA)."""
+    """Adapt a scalable FAP stream, or a Digital Item (a face and its animation, with one
+    decision), to a device's context (MPEG-21 DIA)."""
     no_stdio(args.output)
+    if _is_item(args.input):
+        return _adapt_item(args)
+    if args.gbsd is None:
+        raise FacecastError("--gbsd is required for an .fba stream (a Digital Item names "
+                            "its gBSDs itself)")
+    if args.level is not None:
+        raise FacecastError("--level chooses a Digital Item's mesh level; an .fba stream has "
+                            "none")
     no_stdio(args.gbsd_out, option="--gbsd-out")
     from facecast.adaptation.engine import PlainStreamError
 
@@ -73,6 +83,92 @@ def _adapt(args: argparse.Namespace) -> int:
     return 0
 
 
+def _is_item(name: str) -> bool:
+    """Whether the input is a Digital Item (by content, else by name)."""
+    from facecast.adaptation.didl import DIDL_SUFFIX
+
+    if name.lower().endswith(DIDL_SUFFIX):
+        return True
+    try:
+        found = registry().identify(name)
+    except OSError:
+        return False
+    return found is not None and found.name == "didl"
+
+
+def _adapt_item(args: argparse.Namespace) -> int:
+    """A Digital Item adapted with one decision: both streams and the adapted item in -o."""
+    say = output(args, data_on_stdout=args.json).say
+    from facecast.adaptation.didl import DIDL_SUFFIX, item_to_xml, read_item
+    from facecast.adaptation.engine import parse_fps, parse_loa, unconstrained_context
+    from facecast.adaptation.joint import adapt_item, trade_lines
+    from facecast.fileio import write_bytes_atomic
+
+    for option in ("gbsd", "gbsd_out", "aqos", "stylesheet"):
+        if getattr(args, option) is not None:
+            raise FacecastError(f"--{option.replace('_', '-')}: a Digital Item names its "
+                                "streams' descriptions itself; -o is the folder it is "
+                                "adapted into")
+    if args.context is None and args.loa is None and args.fps is None and args.level is None:
+        raise FacecastError("give the device's --context (a UED file or a profile), or choose "
+                            "with --loa, --fps or --level")
+    source = Path(args.input)
+    item = read_item(source)
+    outdir = Path(args.output)
+    if outdir.exists() and not outdir.is_dir():
+        raise FacecastError(f"-o {outdir}: is a file; for a Digital Item -o names the folder "
+                            "the adapted item is written into")
+    names = {"face": Path(item.stream("face").ref).name if item.stream("face") else "face.fdp",
+             "animation": (Path(item.stream("animation").ref).name
+                           if item.stream("animation") else "animation.fba")}
+    stem = names["animation"][: -len(Path(names["animation"]).suffix) or None]
+    names["animation_gbsd"] = f"{stem}.gbsd.xml"
+    item_name = source.name if source.name.lower().endswith(DIDL_SUFFIX) \
+        else source.stem + DIDL_SUFFIX
+    targets = [outdir / n for n in (*names.values(), item_name)]
+    inputs = [source] + [source.parent / ref for s in item.streams for ref in s.refs().values()]
+    check_outputs(targets, inputs)
+    context = read_context_or_none(args.context) or unconstrained_context()
+    loa = parse_loa(args.loa) if args.loa else None
+    fps = parse_fps(args.fps) if args.fps is not None else None
+    result = adapt_item(item, source.parent, context, loa=loa, fps=fps, level=args.level,
+                        item_path=source, animation_name=names["animation"])
+    adapted = result.item(item.id, names)
+    if args.explain and not args.json:
+        say(*trade_lines(result.joint))
+    outdir.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(outdir / names["face"], result.face)
+    write_bytes_atomic(outdir / names["animation"], result.animation)
+    write_bytes_atomic(outdir / names["animation_gbsd"], result.animation_gbsd)
+    write_bytes_atomic(outdir / item_name, item_to_xml(adapted))
+    chosen = ", ".join(f"{k} {v}" for k, v in result.summary().items())
+    say(f"wrote {outdir / item_name}  ({context.name}: {chosen}"
+        f"{'' if result.joint.decision.feasible else '; no choice met every limit'})",
+        f"  {names['face']} {len(result.face):,} bytes, {names['animation']} "
+        f"{len(result.animation):,} bytes, {names['animation_gbsd']}")
+    if args.json:
+        from facecast.codec.describe import finite
+
+        decision = result.joint.decision
+        facts = {"input": args.input, "output": str(outdir / item_name),
+                 "context": context.name, "chosen": result.summary(),
+                 "feasible": bool(decision.feasible),
+                 "values": {k: finite(v) for k, v in decision.values.items()},
+                 "outputs": {k: finite(v) for k, v in decision.outputs.items()},
+                 "bytes": {"face": len(result.face), "animation": len(result.animation)}}
+        if args.explain:
+            facts["explanation"] = trade_lines(result.joint)
+        print_json(facts)
+    return 0
+
+
+def read_context_or_none(name: str | None):
+    """The context a --context names, or None without one."""
+    from facecast.adaptation.context import read_context
+
+    return read_context(name) if name else None
+
+
 def decision_facts(result, context: str, args: argparse.Namespace, size: int) -> dict:
     """The decision (and with --explain its explanation) as JSON values, for scripts."""
     from facecast.codec.describe import finite
@@ -90,14 +186,20 @@ def decision_facts(result, context: str, args: argparse.Namespace, size: int) ->
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``adapt`` subcommand."""
-    p = sub.add_parser("adapt", help="adapt a scalable .fba stream to a device (MPEG-21 DIA)",
-                       description=run.__doc__)
-    p.add_argument("input", help="the scalable .fba stream")
-    p.add_argument("--gbsd", required=True, help="its gBSD (written by facecast encode --gbsd)")
+    p = sub.add_parser("adapt", help="adapt a scalable .fba stream or a Digital Item to a "
+                       "device (MPEG-21 DIA)", description=run.__doc__)
+    p.add_argument("input", help="the scalable .fba stream, or a Digital Item (ITEM.didl.xml, "
+                   "from facecast package)")
+    p.add_argument("--gbsd", help="the .fba stream's gBSD (written by facecast encode --gbsd); "
+                   "required for an .fba stream")
     p.add_argument("--context",
                    help="a UED file or a profile: pc, laptop, pda, phone-svg, thin-link "
                    "(not needed with --loa or --fps)")
-    p.add_argument("-o", "--output", required=True, help="the adapted .fba stream")
+    p.add_argument("-o", "--output", required=True, help="the adapted .fba stream; for a "
+                   "Digital Item, the folder that receives both adapted streams, the "
+                   "animation's gBSD and the adapted item")
+    p.add_argument("--level", type=int, help="override (Digital Item): the face's mesh level "
+                   "(0 is the coarsest)")
     p.add_argument("--gbsd-out", help="also write the adapted stream's gBSD")
     p.add_argument("--explain", action="store_true",
                    help="print the candidates the decision rejected and why")
