@@ -152,7 +152,7 @@ def _describe_didl(source: Source) -> dict:
     decision = None
     if item.decision is not None:
         decision = {"context": item.decision.context, "feasible": item.decision.feasible,
-                    "choices": {pin: label or value for pin, value, label in
+                    "choices": {pin: label or f"{value:g}" for pin, value, label in
                                 item.decision.choices}}
     return {"kind": "MPEG-21 Digital Item (DIDL)", "id": item.id, "streams": streams,
             "decision": decision}

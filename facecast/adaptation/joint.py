@@ -213,8 +213,9 @@ def trade_lines(joint: JointDecision) -> list[str]:
     out.append(f"display: the face across {inputs['FACE_PIXELS']:g} px; mean error per level "
                + ", ".join(f"{lv}: {e:.2f} px" for lv, e in sorted(zip(levels, errors,
                                                                          strict=True)))
-               + (f"; levels {' '.join(sorted(useful))} are within {DISPLAY_TOLERANCE:g} px "
-                  "and look the same: the one with the fewest bytes is best" if useful
+               + (f"; within {DISPLAY_TOLERANCE:g} px, which the display cannot show: "
+                  f"level {' '.join(sorted(useful))} (of those, the fewest bytes is best)"
+                  if useful
                   else f"; no level is within {DISPLAY_TOLERANCE:g} px"))
     return out + list(choice.explanation)
 

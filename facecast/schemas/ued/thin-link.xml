@@ -54,7 +54,7 @@
             <TextureEmphasis>1.0</TextureEmphasis>
             <AnimationEmphasis>1.0</AnimationEmphasis>
             <facecast:RegionOfInterest>jaw eyes</facecast:RegionOfInterest>
-            <facecast:StartupDelay>60</facecast:StartupDelay>
+            <facecast:StartupDelay>120</facecast:StartupDelay>
           </GraphicsPresentationPreferences>
         </UserCharacteristic>
       </User>
