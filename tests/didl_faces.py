@@ -8,7 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
-from facecast.model.face_model import FaceDefMesh, FaceDefTable, FaceModel, FeaturePointBinding, Mesh
+from facecast.model.face_model import (
+    FaceDefMesh,
+    FaceDefTable,
+    FaceModel,
+    FeaturePointBinding,
+    Mesh,
+)
 from facecast.model.scalable_face import MeshLevels, ScalableFace
 
 
