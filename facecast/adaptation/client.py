@@ -27,7 +27,11 @@ if TYPE_CHECKING:
 
 # aiohttp is imported where it is used: importing this module costs nothing.
 
-__all__ = ["FetchError", "fetch", "fetch_async", "fetch_to_file"]
+__all__ = ["PARTS", "FetchError", "fetch", "fetch_async", "fetch_item", "fetch_to_file"]
+
+#: What a request may ask of an item: its (animation) stream, its gBSD, or a Digital Item's
+#: face, cut to the level of the same decision.
+PARTS = ("stream", "gbsd", "face")
 
 _MAX_ERROR_BODY = 64 * 1024
 _MAX_UED_FILE = 16 * 1024 * 1024
@@ -112,12 +116,17 @@ async def _error_from(response: aiohttp.ClientResponse, url: str) -> FetchError:
 
 
 async def fetch_async(url: str, context: str | os.PathLike | bytes, *, loa: str | None = None,
-                      fps: float | str | None = None, timeout: float = 30.0
-                      ) -> tuple[bytes, dict]:
-    """The stream adapted to ``context`` and the decision summary (see the module docstring)."""
+                      fps: float | str | None = None, timeout: float = 30.0,
+                      part: str = "stream") -> tuple[bytes, dict]:
+    """The stream adapted to ``context`` and the decision summary (see the module docstring);
+    ``part`` "face" asks for a Digital Item's face instead, "gbsd" for the stream's gBSD."""
     aiohttp = require("aiohttp")
 
     url = _check_url(url)
+    if part not in PARTS:
+        raise FetchError(f"part must be one of {', '.join(PARTS)}, not {part!r}")
+    if part != "stream":
+        url = url.rstrip("/") + "/" + part
     profile, body = _request_for(context)
     params: dict[str, str] = {}
     if profile is not None:
@@ -164,9 +173,28 @@ async def fetch_async(url: str, context: str | os.PathLike | bytes, *, loa: str 
 
 
 def fetch(url: str, context: str | os.PathLike | bytes, *, loa: str | None = None,
-          fps: float | str | None = None, timeout: float = 30.0) -> tuple[bytes, dict]:
+          fps: float | str | None = None, timeout: float = 30.0, part: str = "stream"
+          ) -> tuple[bytes, dict]:
     """``fetch_async`` run to completion (not from inside a running event loop)."""
-    return asyncio.run(fetch_async(url, context, loa=loa, fps=fps, timeout=timeout))
+    return asyncio.run(fetch_async(url, context, loa=loa, fps=fps, timeout=timeout, part=part))
+
+
+def fetch_item(url: str, context: str | os.PathLike | bytes, *, loa: str | None = None,
+               fps: float | str | None = None, timeout: float = 30.0
+               ) -> tuple[bytes, bytes, dict]:
+    """A Digital Item's face and animation adapted to ``context`` by one decision, and the
+    decision (the face at its mesh level, the animation at its levels and rate)."""
+
+    async def both():
+        face, one = await fetch_async(url, context, loa=loa, fps=fps, timeout=timeout,
+                                      part="face")
+        animation, two = await fetch_async(url, context, loa=loa, fps=fps, timeout=timeout)
+        if one != two:
+            raise FetchError("the server answered the face and the animation with two "
+                             "decisions (the item changed meanwhile?); ask again", None, url)
+        return face, animation, one
+
+    return asyncio.run(both())
 
 
 def fetch_to_file(url: str, context: str | os.PathLike | bytes, output: str | os.PathLike,

@@ -35,8 +35,8 @@ from facecast.adaptation.didl import DigitalItem, ItemDecision, Stream, resolve_
 from facecast.errors import FileLocatedError
 
 __all__ = ["DISPLAY_TOLERANCE", "JOINT_TERMS", "MESH_PIN", "MESH_TABLES", "AdaptedItem",
-           "JointError", "adapt_item", "item_aqos", "join_aqos", "joint_aqos", "joint_decide",
-           "joint_ucd", "trade_lines"]
+           "JointDecision", "JointError", "adapt_item", "adapt_parts", "item_aqos", "join_aqos",
+           "joint_aqos", "joint_decide", "joint_ucd", "trade_lines"]
 
 #: The mesh AQoS's decision pin and its look-up tables' outputs (the fdpstream contract).
 MESH_PIN = "MESH_LEVEL"
@@ -295,35 +295,43 @@ def adapt_item(item: DigitalItem, base: str | os.PathLike, context, *,
                item_path=None, animation_name: str | None = None) -> AdaptedItem:
     """Adapt both streams of an item to a context with one decision (overrides: loa, fps and
     the mesh level held)."""
-    from facecast.adaptation.engine import adapt, fixed_pins
+    anim = item.stream("animation")
+    return adapt_parts(item_aqos(item, base, item_path), context, ucd=ucd, loa=loa, fps=fps,
+                       level=level, animation_name=animation_name,
+                       animation_path=anim.ref if anim else None,
+                       animation_gbsd_path=anim.gbsd if anim else None)
+
+
+def adapt_parts(parts: Mapping[str, tuple[bytes, bytes, dec.Aqos]], context, *,
+                ucd: dec.Ucd | None = None, loa=None, fps=None, level: int | None = None,
+                animation_name: str | None = None, animation_path=None,
+                animation_gbsd_path=None) -> AdaptedItem:
+    """Adapt a face and an animation, each (bytes, gBSD, AQoS) as ``item_aqos`` gives them,
+    with one decision: the FAP stream by the engine, the face cut by ``mesh.cut_fdp``."""
+    from facecast.adaptation.engine import OverrideError, adapt, fixed_pins
     from facecast.adaptation.mesh import cut_fdp
+    from facecast.mpeg4.loa import ADAPTABLE, REGIONS
 
     if isinstance(context, str | bytes | os.PathLike):
         from facecast.adaptation.context import read_context
 
         context = read_context(context)
-    parts = item_aqos(item, base, item_path)
     face_data, face_gbsd, mesh = parts["face"]
     anim_data, anim_gbsd, anim_aqos = parts["animation"]
     fixed = fixed_pins(anim_aqos, loa, fps)
     if level is not None:
-        pin = mesh.pins[MESH_PIN]
-        if float(level) not in pin.values:
-            from facecast.adaptation.engine import OverrideError
-
-            raise OverrideError("level", "the face has the levels "
-                                f"{', '.join(pin.label(v) for v in pin.values)}", str(level))
+        pin = mesh.pins.get(MESH_PIN)
+        if pin is None or float(level) not in pin.values:
+            levels = ", ".join(pin.label(v) for v in pin.values) if pin else "none"
+            raise OverrideError("level", f"the face has the levels {levels}", str(level))
         fixed[MESH_PIN] = float(level)
     joint = joint_decide(anim_aqos, mesh, context, ucd=ucd, fixed=fixed)
     values = joint.decision.values
-    from facecast.mpeg4.loa import ADAPTABLE, REGIONS
-
     chosen_loa = {REGIONS[r]: joint.decision.label(joint.aqos, f"LOA_{REGIONS[r]}")
                   for r in ADAPTABLE if f"LOA_{REGIONS[r]}" in values}
-    anim_ref = item.stream("animation").ref
     animation = adapt(anim_data, anim_gbsd, context, aqos=anim_aqos, loa=chosen_loa,
-                      fps=values["FPS"], bitstream_uri=animation_name, path=anim_ref,
-                      gbsd_path=item.stream("animation").gbsd)
+                      fps=values["FPS"], bitstream_uri=animation_name, path=animation_path,
+                      gbsd_path=animation_gbsd_path)
     face = cut_fdp(face_data, face_gbsd, int(values[MESH_PIN]))
     return AdaptedItem(face, animation.bitstream, animation.gbsd, joint,
                        getattr(context, "name", "context"))

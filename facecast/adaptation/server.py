@@ -16,6 +16,14 @@ Content root
     nothing outside the root, and nothing but regular files (no FIFO, no device), is read.
     Items are reloaded when a file's (mtime_ns, size) changes.
 
+    An item may also be a Digital Item ``ROOT/NAME.didl.xml`` (facecast.adaptation.didl, when
+    there is no NAME.fba and NAME.gbsd.xml) whose face (.fdp) and animation (.fba), each with
+    its gBSD and AQoS, are references inside the root (checked as above). One joint decision
+    (facecast.adaptation.joint, facecast/schemas/ucd/joint.xml) chooses the face's mesh level
+    with the animation's levels and rate: ``/items/NAME`` answers the animation, ``/items/
+    NAME/face`` the face cut to that level (from the same cached variant), ``/items/NAME/gbsd``
+    the animation's gBSD; the decision header adds ``mesh_level`` and ``triangles``.
+
 Endpoints (every error is JSON ``{"error": message}``, never a traceback)
     ``GET /``                       this interface as JSON (``interface``): routes, query
                                     parameters, bodies, headers and status codes
@@ -30,6 +38,7 @@ Endpoints (every error is JSON ``{"error": message}``, never a traceback)
         found the variant cached, or joined an identical request already being adapted, is a
         ``hit``).
     ``GET|POST /items/{name}/gbsd?...``  the adapted gBSD (application/xml), same decision.
+    ``GET|POST /items/{name}/face?...``  a Digital Item's face at the decision's mesh level.
     Status codes: 404 unknown item (or a name that cannot be one); 400 a bad query, context,
     loa, fps, UED, AQoS or gBSD, or a gBSD that does not describe its stream (any
     FacecastError); 413 a body over ``max_body``; 415 a POST body that is not XML; 503 a
@@ -130,7 +139,9 @@ ITEM_FORMATS = FormatRegistry(CODEC_FORMATS + ADAPTATION_FORMATS)
 STREAM_SUFFIX = ITEM_FORMATS["fba"].suffixes[0]
 GBSD_SUFFIX = ITEM_FORMATS["gbsd"].suffixes[0]
 AQOS_SUFFIX = ITEM_FORMATS["aqos"].suffixes[0]
-_RESERVED_SUFFIXES = tuple(s.removesuffix(".xml") for s in (GBSD_SUFFIX, AQOS_SUFFIX))
+DIDL_SUFFIX = ITEM_FORMATS["didl"].suffixes[0]
+_RESERVED_SUFFIXES = tuple(s.removesuffix(".xml") for s in (GBSD_SUFFIX, AQOS_SUFFIX,
+                                                             DIDL_SUFFIX))
 _QUERY_KEYS = ("context", "loa", "fps")
 _MAX_QUERY_VALUE = 256
 _MAX_QUERY_STRING = 2048
@@ -226,10 +237,49 @@ class Item:
                 "fps": number("fps", float), "duration": number("duration", float)}
 
 
+@dataclass(frozen=True)
+class _DidlFiles:
+    """The resolved files of a Digital Item: the item, its parts by reference, and the
+    (mtime_ns, size) of them all."""
+
+    didl: Path
+    parts: dict[str, Path]
+    item: object  # didl.DigitalItem
+    signature: tuple
+
+
+@dataclass(frozen=True)
+class DidlItem:
+    """A Digital Item of the content root as read: each stream's (bytes, gBSD, AQoS)."""
+
+    name: str
+    item: object  # didl.DigitalItem
+    parts: dict  # role -> (bytes, gbsd bytes, decision.Aqos)
+    signature: tuple
+
+    def listing(self) -> dict:
+        attrs = getattr(self.parts["animation"][2], "attributes", {}) or {}
+        mesh = self.parts["face"][2]
+
+        def number(key: str, kind):
+            try:
+                value = kind(attrs[key])
+            except (KeyError, ValueError, TypeError):
+                return None
+            return value if math.isfinite(value) else None
+
+        pin = mesh.pins.get("MESH_LEVEL")
+        return {"name": self.name, "bytes": sum(len(p[0]) for p in self.parts.values()),
+                "frames": number("frames", int), "fps": number("fps", float),
+                "duration": number("duration", float), "kind": "didl",
+                "levels": len(pin.values) if pin is not None else None}
+
+
 class ContentRoot:
     """The items of a folder, never reading anything outside it."""
 
     def __init__(self, root: str | os.PathLike) -> None:
+        self._items: dict[str, tuple[tuple[int, int], object]] = {}
         try:
             self.root = Path(root).resolve(strict=True)
         except (OSError, RuntimeError) as exc:
@@ -261,7 +311,7 @@ class ContentRoot:
         stream = self._inside(name + STREAM_SUFFIX)
         gbsd = self._inside(name + GBSD_SUFFIX)
         if stream is None or gbsd is None:
-            return None
+            return self.didl_files(name)
         aqos = self._inside(name + AQOS_SUFFIX)
 
         def sig(found):
@@ -269,6 +319,42 @@ class ContentRoot:
 
         return _Files(stream[0], gbsd[0], None if aqos is None else aqos[0],
                       (sig(stream), sig(gbsd), sig(aqos)))
+
+    def didl_files(self, name: str) -> _DidlFiles | None:
+        """The files of the Digital Item NAME.didl.xml (its references resolved inside the
+        root), or None when there is none. The item is parsed once per version of its file."""
+        from facecast.adaptation.didl import DigitalItemError, item_from_xml
+
+        found = self._inside(name + DIDL_SUFFIX)
+        if found is None:
+            return None
+        path, st = found
+        version = (st.st_mtime_ns, st.st_size)
+        cached = self._items.get(name)
+        if cached is None or cached[0] != version:
+            try:
+                item = item_from_xml(_read_regular(path, self.root), name + DIDL_SUFFIX)
+            except (_Gone, DigitalItemError) as exc:
+                item = exc if isinstance(exc, DigitalItemError) else None
+            if item is None:
+                return None
+            self._items[name] = cached = (version, item)
+            while len(self._items) > _ITEM_CACHE:
+                self._items.pop(next(iter(self._items)))
+        item = cached[1]
+        if isinstance(item, Exception):
+            raise item
+        parts: dict[str, Path] = {}
+        signature: list = [version]
+        for stream in item.streams:
+            for ref in stream.refs().values():
+                inside = self._inside(ref)
+                if inside is None:
+                    raise FacecastError(f"{name}{DIDL_SUFFIX}: its part {ref} is not a file "
+                                        "inside the content root")
+                parts[ref] = inside[0]
+                signature.append((inside[1].st_mtime_ns, inside[1].st_size))
+        return _DidlFiles(path, parts, item, tuple(signature))
 
     def names(self) -> list[str]:
         """The names of the items in the root, sorted."""
@@ -283,6 +369,11 @@ class ContentRoot:
                 name = entry.name.removesuffix(STREAM_SUFFIX)
                 if self.files(name) is not None:
                     out.append(name)
+            elif entry.name.endswith(DIDL_SUFFIX):
+                name = entry.name.removesuffix(DIDL_SUFFIX)
+                if valid_name(name) and (self._inside(name + STREAM_SUFFIX) is None
+                                         or self._inside(name + GBSD_SUFFIX) is None):
+                    out.append(name)  # (a broken item is listed with its error)
         return sorted(out)
 
 
@@ -308,11 +399,13 @@ class _Gone(Exception):
     """An item file vanished or changed kind while it was being read."""
 
 
-def _load_item(root: ContentRoot, name: str, files: _Files) -> Item:
+def _load_item(root: ContentRoot, name: str, files: _Files | _DidlFiles) -> Item | DidlItem:
     """Read an item and its AQoS (computed when none is shipped). Runs in a worker thread."""
     from facecast.adaptation.aqos import compute_aqos
     from facecast.adaptation.decision import aqos_from_xml
 
+    if isinstance(files, _DidlFiles):
+        return _load_didl_item(root, name, files)
     data = _checked_kind(_read_regular(files.stream, root.root), "fba", name + STREAM_SUFFIX)
     gbsd = _checked_kind(_read_regular(files.gbsd, root.root), "gbsd", name + GBSD_SUFFIX)
     if files.aqos is not None:
@@ -322,6 +415,37 @@ def _load_item(root: ContentRoot, name: str, files: _Files) -> Item:
     else:
         aqos = compute_aqos(data, name + STREAM_SUFFIX)
     return Item(name, data, gbsd, aqos, files.signature)
+
+
+def _load_didl_item(root: ContentRoot, name: str, files: _DidlFiles) -> DidlItem:
+    """Read a Digital Item's streams, gBSDs and AQoS (a missing AQoS measured on its stream)."""
+    from facecast.adaptation.aqos import compute_aqos
+    from facecast.adaptation.decision import aqos_from_xml
+    from facecast.adaptation.mesh import mesh_aqos
+
+    parts = {}
+    for stream in files.item.streams:
+        kind = "fba" if stream.role == "animation" else "fdp"
+        data = _read_regular(files.parts[stream.ref], root.root)
+        if kind in ITEM_FORMATS:
+            data = _checked_kind(data, kind, stream.ref)
+        if stream.gbsd is None:
+            raise FacecastError(f"{name}{DIDL_SUFFIX}: the {stream.role} stream has no gBSD")
+        gbsd = _checked_kind(_read_regular(files.parts[stream.gbsd], root.root), "gbsd",
+                             stream.gbsd)
+        if stream.aqos is not None:
+            text = _checked_kind(_read_regular(files.parts[stream.aqos], root.root), "aqos",
+                                 stream.aqos)
+            aqos = aqos_from_xml(text, stream.aqos)
+        elif stream.role == "animation":
+            aqos = compute_aqos(data, stream.ref)
+        else:
+            aqos = mesh_aqos(data, stream.ref)
+        parts[stream.role] = (data, gbsd, aqos)
+    if set(parts) != {"face", "animation"}:
+        raise FacecastError(f"{name}{DIDL_SUFFIX}: a Digital Item served needs a face and an "
+                            "animation stream")
+    return DidlItem(name, files.item, parts, files.signature)
 
 
 def _checked_kind(data: bytes, expected: str, shown: str) -> bytes:
@@ -339,6 +463,7 @@ class _Variant:
     bitstream: bytes
     gbsd: bytes
     decision: str  # compact JSON of Adaptation.summary()
+    face: bytes | None = None  # a Digital Item's face, cut to the chosen level
 
 
 def call_engine(item: Item, context, ucd, loa, fps) -> engine.Adaptation:
@@ -348,6 +473,14 @@ def call_engine(item: Item, context, ucd, loa, fps) -> engine.Adaptation:
     and to slow adaptations)."""
     from facecast.adaptation import engine
 
+    if isinstance(item, DidlItem):
+        from facecast.adaptation.joint import adapt_parts
+
+        animation = item.item.stream("animation")
+        with ENGINE_LOCK:
+            return adapt_parts(item.parts, context, ucd=ucd, loa=loa, fps=fps,
+                               animation_path=animation.ref,
+                               animation_gbsd_path=animation.gbsd)
     with ENGINE_LOCK:
         return engine.adapt(item.data, item.gbsd, context, aqos=item.aqos, ucd=ucd, loa=loa,
                             fps=fps, path=item.name + STREAM_SUFFIX,
@@ -377,6 +510,8 @@ def _adapt_item(item: Item, source: str | bytes, ucd, loa, fps) -> _Variant:
     """Adapt an item to a context (worker thread)."""
     out = call_engine(item, _context(source), ucd, loa, fps)
     decision = json.dumps(out.summary(), separators=(",", ":"))
+    if isinstance(item, DidlItem):
+        return _Variant(out.animation, out.animation_gbsd, decision, out.face)
     return _Variant(out.bitstream, out.gbsd, decision)
 
 
@@ -449,6 +584,9 @@ class _State:
         from facecast.adaptation.engine import default_ucd
 
         self.ucd = default_ucd()
+        from facecast.adaptation.joint import joint_ucd
+
+        self.joint_ucd = joint_ucd()
         self.items: OrderedDict[str, Item] = OrderedDict()
         self.item_loads: dict[tuple[str, Signature], asyncio.Future] = {}
         self.variants: OrderedDict[tuple, _Variant] = OrderedDict()
@@ -518,7 +656,8 @@ class _State:
         fut = self.in_flight.get(key)
         hit = fut is not None
         if fut is None:
-            fut = self._submit(_adapt_item, item, req.source, self.ucd, req.loa, req.fps)
+            ucd = self.joint_ucd if isinstance(item, DidlItem) else self.ucd
+            fut = self._submit(_adapt_item, item, req.source, ucd, req.loa, req.fps)
             self.in_flight[key] = fut
             fut.add_done_callback(lambda f, key=key: self._variant_done(key, f))
         return await asyncio.shield(fut), hit
@@ -610,6 +749,8 @@ def interface(max_body: int, timeout: float) -> dict:
                "X-Facecast-Decision (compact JSON: level per region and fps) and "
                "X-Facecast-Cache (hit or miss)"}
     gbsd = {"200": "the adapted stream's gBSD (application/xml), same headers and decision"}
+    face = {"200": "a Digital Item's face (.fdp, application/octet-stream) cut to the mesh "
+            "level of the same joint decision as its animation, same headers"}
     body = (f"a UED document (MPEG-21 DIA usage environment), Content-Type application/xml, "
             f"at most {max_body} bytes")
     return {
@@ -627,6 +768,10 @@ def interface(max_body: int, timeout: float) -> dict:
              "required": ["context"], "answers": gbsd},
             {"method": "POST", "path": "/items/{name}/gbsd", "query": ["loa", "fps"],
              "body": body, "answers": gbsd},
+            {"method": "GET", "path": "/items/{name}/face", "query": ["context", "loa", "fps"],
+             "required": ["context"], "answers": face},
+            {"method": "POST", "path": "/items/{name}/face", "query": ["loa", "fps"],
+             "body": body, "answers": face},
         ],
         "query": {
             "context": "a shipped device profile: " + ", ".join(PROFILES),
@@ -637,7 +782,10 @@ def interface(max_body: int, timeout: float) -> dict:
             "rules": f"only these keys, each at most once and at most {_MAX_QUERY_VALUE} "
                      "characters; a POST carries its context in the body, not in context=",
         },
-        "items": "NAME.fba with NAME.gbsd.xml (and NAME.aqos.xml if shipped) in the root",
+        "items": "NAME.fba with NAME.gbsd.xml (and NAME.aqos.xml if shipped) in the root; or "
+                 "a Digital Item NAME.didl.xml whose face and animation (with their gBSDs and "
+                 "AQoS) lie inside the root: one decision chooses the face's mesh level with "
+                 "the animation's levels and rate",
         "errors": 'every error is JSON {"error": message}',
         "status": {
             "200": "the answer",
@@ -714,6 +862,12 @@ async def _adapted(request: web.Request, kind: str) -> web.Response:
     if kind == "gbsd":
         return web.Response(body=variant.gbsd, content_type="application/xml",
                             headers=headers)
+    if kind == "face":
+        if variant.face is None:
+            raise _HTTPProblem(404, f"the item {name!r} is a FAP stream, not a Digital Item: "
+                               "it has no face")
+        return web.Response(body=variant.face, content_type="application/octet-stream",
+                            headers=headers)
     return web.Response(body=variant.bitstream, content_type="application/octet-stream",
                         headers=headers)
 
@@ -724,6 +878,10 @@ async def _stream(request: web.Request) -> web.Response:
 
 async def _gbsd(request: web.Request) -> web.Response:
     return await _adapted(request, "gbsd")
+
+
+async def _face(request: web.Request) -> web.Response:
+    return await _adapted(request, "face")
 
 
 # ---------------------------------------------------------------------------- the application
@@ -770,6 +928,8 @@ def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
     app.router.add_post("/items/{name}", _stream)
     app.router.add_get("/items/{name}/gbsd", _gbsd)
     app.router.add_post("/items/{name}/gbsd", _gbsd)
+    app.router.add_get("/items/{name}/face", _face)
+    app.router.add_post("/items/{name}/face", _face)
     return app
 
 

@@ -186,7 +186,8 @@ def decision_facts(result, context: str, args: argparse.Namespace, size: int) ->
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``adapt`` subcommand."""
-    p = sub.add_parser("adapt", help="adapt an .fba stream or a Digital Item to a device", description=run.__doc__)
+    p = sub.add_parser("adapt", help="adapt an .fba stream or a Digital Item to a device",
+                       description=run.__doc__)
     p.add_argument("input", help="the scalable .fba stream, or a Digital Item (ITEM.didl.xml, "
                    "from facecast package)")
     p.add_argument("--gbsd", help="the .fba stream's gBSD (written by facecast encode --gbsd); "

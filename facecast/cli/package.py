@@ -57,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``package`` subcommand."""
-    p = sub.add_parser("package", help="a Digital Item of a face and its animation", description=run.__doc__)
+    p = sub.add_parser("package", help="a Digital Item of a face and its animation",
+                       description=run.__doc__)
     p.add_argument("face", help="the face's FDP stream (.fdp, from facecast lod)")
     p.add_argument("animation", help="the scalable FAP stream (.fba, from facecast encode "
                    "--scalable --gbsd)")

@@ -1,0 +1,79 @@
+"""The adaptation server with Digital Items: a client asking with a profile gets the face at
+its mesh level and the animation at its levels and rate, the same bytes as adapting the item
+locally with one decision; the FAP-stream items keep their behaviour."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import threading
+
+import pytest
+
+pytest.importorskip("aiohttp")
+
+from aiohttp import web  # noqa: E402
+
+from facecast.adaptation import server as server_mod  # noqa: E402
+from facecast.adaptation.client import FetchError, fetch, fetch_item  # noqa: E402
+from facecast.adaptation.didl import read_item  # noqa: E402
+from facecast.adaptation.joint import adapt_item  # noqa: E402
+from facecast.cli import main  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    from tests.didl_faces import write_streams
+
+    folder = tmp_path_factory.mktemp("root")
+    write_streams(folder)
+    assert main(["package", str(folder / "face.fdp"), str(folder / "anim.fba"), "-o",
+                 str(folder / "talk.didl.xml"), "-q"]) == 0
+    return folder
+
+
+@pytest.fixture(scope="module")
+def url(root):
+    app = server_mod.make_app(root, timeout=60.0)
+    loop = asyncio.new_event_loop()
+    thread = threading.Thread(target=loop.run_forever, daemon=True)
+    thread.start()
+
+    async def start():
+        runner = web.AppRunner(app, handle_signals=False)
+        await runner.setup()
+        site = web.TCPSite(runner, "127.0.0.1", 0)
+        await site.start()
+        return runner
+
+    runner = asyncio.run_coroutine_threadsafe(start(), loop).result(60)
+    yield f"http://127.0.0.1:{runner.addresses[0][1]}"
+    asyncio.run_coroutine_threadsafe(runner.cleanup(), loop).result(60)
+    loop.call_soon_threadsafe(loop.stop)
+    thread.join(60)
+
+
+@pytest.mark.parametrize("profile", ["pc", "phone-svg"])
+def test_a_client_gets_the_face_and_the_animation_of_one_decision(root, url, profile):
+    face, animation, decision = fetch_item(f"{url}/items/talk", profile, timeout=60)
+    local = adapt_item(read_item(root / "talk.didl.xml"), root, profile)
+    assert face == local.face and animation == local.animation
+    assert decision == json.loads(json.dumps(local.summary()))
+    assert decision["mesh_level"] == local.summary()["mesh_level"]
+
+
+def test_items_list_digital_items_and_a_stream_item_has_no_face(root, url):
+    import urllib.request
+
+    with urllib.request.urlopen(f"{url}/items", timeout=60) as r:
+        listing = json.loads(r.read())
+    talk = next(i for i in listing if i["name"] == "talk")
+    assert talk["kind"] == "didl" and talk["levels"] == 3 and talk["frames"] == 100
+    # a FAP-stream item beside it is served as before, and has no face
+    (root / "plain.fba").write_bytes((root / "anim.fba").read_bytes())
+    (root / "plain.gbsd.xml").write_bytes((root / "anim.gbsd.xml").read_bytes())
+    data, decision = fetch(f"{url}/items/plain", "pc", timeout=60)
+    assert data and "mesh_level" not in decision
+    with pytest.raises(FetchError, match="no face") as info:
+        fetch(f"{url}/items/plain", "pc", part="face", timeout=60)
+    assert info.value.status == 404
