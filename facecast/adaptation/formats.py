@@ -83,7 +83,9 @@ def context_facts(ctx) -> dict:
         "batteries": bool(ctx.running_on_batteries), "battery_seconds": ctx.battery_seconds,
         "bandwidth": rate(ctx.bandwidth), "capacity": rate(ctx.capacity),
         "region_of_interest": [REGIONS[r] for r in ctx.region_of_interest],
-        "animation_emphasis": ctx.animation_emphasis}
+        "animation_emphasis": ctx.animation_emphasis,
+        "triangle_rate": None if ctx.triangle_rate == float("inf") else float(ctx.triangle_rate),
+        "startup_delay": float(ctx.startup_delay)}
 
 
 def context_lines(facts: dict) -> list[str]:
@@ -102,6 +104,10 @@ def context_lines(facts: dict) -> list[str]:
         "power:     " + ("batteries" + (f", {facts['battery_seconds']:g} s left"
                                          if facts["battery_seconds"] is not None else "")
                           if facts["batteries"] else "mains"),
+        "drawing:   " + ("no limit" if facts.get("triangle_rate") is None
+                         else f"{facts['triangle_rate']:,.0f} triangles/s")
+        + (f"; waits {facts['startup_delay']:g} s for a face" if "startup_delay" in facts
+           else ""),
         f"bandwidth: {rate(facts['bandwidth'])} available, capacity {rate(facts['capacity'])}",
         "interest:  " + (" ".join(facts["region_of_interest"]) or "-")
         + f", animation emphasis {facts['animation_emphasis']:g}",

@@ -1,9 +1,9 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- facecast device profile "laptop": a laptop on Wi-Fi, running on batteries (2 h left).
-     It renders 3D, 2D and SVG; processing class 4 (2,000 FAP values/s, above the 1,700 of a
-     full 68-FAP stream at 25 fps); 2 Mbit/s of a 54 Mbit/s (802.11g) link are available.
-     Nothing here binds a face animation stream. See ../README.md, "Usage environment (UED)
-     subset and device profiles". -->
+<!-- facecast device profile "laptop": a laptop on Wi-Fi, running on batteries (2 h left). It
+     renders 3D, 2D and SVG; processing class 4 (2,000 FAP values/s, above the 1,700 of a full
+     68-FAP stream at 25 fps); 2 Mbit/s of a 54 Mbit/s (802.11g) link are available. Nothing
+     here binds a face animation stream. It draws 20 million triangles/s (triangleRate): no
+     face mesh binds. See ../README.md, "Usage environment (UED) subset and device profiles". -->
 <DIA xmlns="urn:mpeg:mpeg21:2003:01-DIA-NS"
      xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
      xmlns:mpeg7="urn:mpeg:mpeg7:schema:2001"

@@ -1,9 +1,9 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- facecast device profile "pc": a desktop PC on a fast wired network. It renders 3D, 2D and
      SVG and processes any face animation (class 5), on mains power; 10 Mbit/s of a 100 Mbit/s
-     link are available. Nothing here binds a face animation stream (1-2 kbit/s, at most
-     1,700 FAP values/s). See ../README.md, "Usage environment (UED) subset and device
-     profiles". -->
+     link are available. Nothing here binds a face animation stream (1-2 kbit/s, at most 1,700
+     FAP values/s). It draws 200 million triangles/s (triangleRate): no face mesh binds. See
+     ../README.md, "Usage environment (UED) subset and device profiles". -->
 <DIA xmlns="urn:mpeg:mpeg21:2003:01-DIA-NS"
      xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
      xmlns:mpeg7="urn:mpeg:mpeg7:schema:2001"

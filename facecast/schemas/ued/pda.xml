@@ -3,8 +3,9 @@
      batteries (1 h left). Portrait 240x320 display, a 2D player only (no 3D, no SVG viewer);
      processing class 2 (700 FAP values/s), which binds: a full 68-FAP stream at 25 fps is
      1,700 values/s. 128 kbit/s of an 11 Mbit/s (802.11b) link are available, which does not
-     bind a 1-2 kbit/s FAP stream. See ../README.md, "Usage environment (UED) subset and device
-     profiles". -->
+     bind a 1-2 kbit/s FAP stream. It draws 18,000 triangles/s (triangleRate; the chapter's
+     PDA played 1,790 polygons at 10 fps and 750 at 25 fps), which binds a face mesh. See
+     ../README.md, "Usage environment (UED) subset and device profiles". -->
 <DIA xmlns="urn:mpeg:mpeg21:2003:01-DIA-NS"
      xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
      xmlns:mpeg7="urn:mpeg:mpeg7:schema:2001"

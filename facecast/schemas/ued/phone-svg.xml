@@ -1,10 +1,12 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- facecast device profile "phone-svg": a mobile phone with an SVG viewer only (no face
      player), running on batteries (3 h left), for a speech application: the region of
-     interest is the jaw (mouth, lips). Portrait 360x640 display; processing class 1
-     (300 FAP values/s), which binds: a full 68-FAP stream at 25 fps is 1,700 values/s.
-     384 kbit/s of a 2 Mbit/s (3G) link are available, which does not bind a 1-2 kbit/s FAP
-     stream. See ../README.md, "Usage environment (UED) subset and device profiles". -->
+     interest is the jaw (mouth, lips). Portrait 360x640 display; processing class 1 (300 FAP
+     values/s), which binds: a full 68-FAP stream at 25 fps is 1,700 values/s. 384 kbit/s of a
+     2 Mbit/s (3G) link are available, which does not bind a 1-2 kbit/s FAP stream. Its SVG
+     viewer draws 12,000 triangles (paths)/s (triangleRate; the chapter's 484-polygon SVG face
+     at 25 fps), which binds a face mesh. See ../README.md, "Usage environment (UED) subset
+     and device profiles". -->
 <DIA xmlns="urn:mpeg:mpeg21:2003:01-DIA-NS"
      xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
      xmlns:mpeg7="urn:mpeg:mpeg7:schema:2001"

@@ -1,10 +1,13 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- facecast device profile "thin-link": a device on mains power behind a link of 16 kbit/s
-     (a narrowband dial-up or circuit-switched mobile data link), for a speech application: the
-     regions of interest are the jaw and the eyes. 320x240 display, a 2D player and an SVG
-     viewer; processing class 4 (2,000 FAP values/s, above the 1,700 of a full 68-FAP stream at
-     25 fps): on this device only the available bandwidth binds. See ../README.md, "Usage
-     environment (UED) subset and device profiles". -->
+     (a narrowband dial-up or circuit-switched mobile data link), for a speech application:
+     the regions of interest are the jaw and the eyes. 320x240 display, a 2D player and an SVG
+     viewer; processing class 4 (2,000 FAP values/s, above the 1,700 of a full 68-FAP stream
+     at 25 fps): on this device only the available bandwidth binds. It draws 50,000
+     triangles/s (triangleRate); on this link the user waits up to 120 s for a face
+     (facecast:StartupDelay: the coarsest built-in 5,000-triangle face's level, 15 kB, takes
+     98 s at 1.2 kbit/s). See ../README.md, "Usage environment (UED) subset and device
+     profiles". -->
 <DIA xmlns="urn:mpeg:mpeg21:2003:01-DIA-NS"
      xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
      xmlns:mpeg7="urn:mpeg:mpeg7:schema:2001"
