@@ -51,14 +51,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("info", help="describe .fap, .fba, gBSD, face definition and other files",
                        description="Describe .fap animations, .fba bitstreams (quantiser, intra "
                        "frames, plane start codes, segments, layers), gBSDs (.gbsd.xml), face "
-                       "definitions, 2D faces, meshes, AQoS, UED and UCD files, recognised by "
+                       "definitions, 2D faces, meshes, AQoS, UED and UCD files, Digital "
+                       "Items (.didl.xml: streams, mesh levels, AQoS pins), recognised by "
                        "their content (then their name). Several files give one block each, "
                        "separated by a blank line; a file that cannot be described is reported "
                        "on standard error, the others are still described, and the exit code "
                        "is 2.")
     p.add_argument("files", nargs="+", metavar="FILE",
                    help="a .fap, .fba, .gbsd.xml, face definition .xml, 2D face .xml, mesh, "
-                   ".aqos.xml, UED or UCD file; - reads standard input")
+                   ".aqos.xml, UED, UCD or Digital Item (.didl.xml) file; - reads standard "
+                   "input")
     p.add_argument("--json", action="store_true",
                    help="one JSON object per file and line, for scripts (a file that cannot "
                    "be described gives {\"file\": ..., \"error\": ...})")
