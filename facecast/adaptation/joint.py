@@ -261,8 +261,8 @@ def _read(base: Path, ref: str | None, what: str, item_path) -> tuple[bytes, Pat
 
 def item_aqos(item: DigitalItem, base: str | os.PathLike, item_path=None
               ) -> dict[str, tuple[bytes, bytes, dec.Aqos]]:
-    """Each stream's (bytes, gBSD bytes, AQoS) by role; a FAP stream without an AQoS has it
-    measured, a face without one cannot be decided on."""
+    """Each stream's (bytes, gBSD bytes, AQoS) by role; a stream without an AQoS has it
+    measured (compute_aqos, mesh_aqos)."""
     base = Path(base)
     out = {}
     for role in ("face", "animation"):
@@ -280,8 +280,9 @@ def item_aqos(item: DigitalItem, base: str | os.PathLike, item_path=None
 
             aqos = compute_aqos(data, file)
         else:
-            raise JointError("the face stream has no AQoS (facecast lod writes FACE.aqos.xml "
-                             "beside it)", item_path)
+            from facecast.adaptation.mesh import mesh_aqos
+
+            aqos = mesh_aqos(data, file)
         described = aqos.attributes.get("bytes")
         if described is not None and described.isdigit() and int(described) != len(data):
             raise JointError(f"the {role} stream's AQoS describes {described} bytes and the "

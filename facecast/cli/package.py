@@ -44,11 +44,9 @@ def run(args: argparse.Namespace) -> int:
         if stream.gbsd is None:
             raise FacecastError(f"{file}: no {stem}.gbsd.xml beside it; the {stream.role} "
                                 "stream cannot be adapted without its gBSD")
-        if stream.aqos is None and stream.role == "face":
-            raise FacecastError(f"{file}: no {stem}.aqos.xml beside it (facecast lod writes "
-                                "it); the face's levels cannot be decided on without it")
         if stream.aqos is None:
-            note(f"no {stem}.aqos.xml beside {file}: adapt will measure the animation's AQoS")
+            note(f"no {stem}.aqos.xml beside {file}: adapt will measure the {stream.role}'s "
+                 "AQoS each time")
     write_bytes_atomic(args.output, item_to_xml(item))
     parts = ", ".join(ref for s in item.streams for ref in s.refs().values())
     say(f"wrote {args.output}  (Digital Item {item.id}: {parts})")
