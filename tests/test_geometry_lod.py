@@ -84,11 +84,23 @@ CASES = {
 }
 
 
+@pytest.fixture(scope="module")
+def built():
+    """Each case's (name, face, levels, scalable face), built once for the module."""
+    cache = {}
+
+    def get(name: str):
+        if name not in cache:
+            make, levels = CASES[name]
+            face = make()
+            cache[name] = (name, face, levels, scalable_face(face, levels))
+        return cache[name]
+    return get
+
+
 @pytest.fixture(scope="module", params=list(CASES))
-def case(request):
-    make, levels = CASES[request.param]
-    face = make()
-    return request.param, face, levels, scalable_face(face, levels)
+def case(request, built):
+    return built(request.param)
 
 
 def _edge_counts(faces: np.ndarray) -> np.ndarray:
@@ -244,10 +256,9 @@ def test_finest_level_is_the_face(case):
     assert sf.errors[-1] == 0
 
 
-def test_colours_and_uvs_follow_their_vertices(case):
-    name, face, _, sf = case
-    if name != "default":
-        pytest.skip("only the default case carries colours")
+def test_colours_and_uvs_follow_their_vertices(built):
+    """The default case carries colours and UVs (the foreign faces have none)."""
+    name, face, _, sf = built("default")
     lo, hi = face.bounds
     for mesh in sf.face.meshes.values():
         want = (mesh.vertices - lo) / (hi - lo)
@@ -314,10 +325,9 @@ def _pose(number_values: dict[int, float]) -> np.ndarray:
     return v
 
 
-def test_extracted_fat_deforms_like_a_direct_one(case):
-    name, _, _, sf = case
-    if name == "foreign_fine":
-        pytest.skip("the FAT comparison runs on the default face and the smaller foreign face")
+@pytest.mark.parametrize("name", ["default", "foreign"])  # the finer foreign face: too slow
+def test_extracted_fat_deforms_like_a_direct_one(built, name):
+    _, _, _, sf = built(name)
     for level in range(sf.n_levels - 1):
         extracted = sf.level(level)
         bare = FaceModel(extracted.meshes.values(), extracted.feature_points,

@@ -24,7 +24,7 @@ from facecast.adaptation.transform import package_stylesheet, run_stylesheet
 from facecast.codec.fdp import decode_fdp, fdp_outline
 from facecast.codec.gbsd import GBSD_NS, GBSD_NS_2003
 from facecast.errors import FileLocatedError
-from facecast.model.scalable_face import ScalableFace
+from facecast.geometry.lod import level_distances
 from facecast.xml_safety import parse_xml_bytes
 
 __all__ = ["MESH_PIN", "MESH_STYLESHEET", "MeshCutError", "adapt_fdp", "cut_fdp",
@@ -87,35 +87,6 @@ def adapt_fdp(data: bytes, gbsd: bytes | etree._Element, level: int, *,
 def cut_fdp(data: bytes, gbsd: bytes, level: int) -> bytes:
     """A .fdp stream cut to a level through the engine (gBSD -> XSLT -> gBSDtoBin)."""
     return adapt_fdp(data, gbsd, level)[0]
-
-
-def _soup(face) -> tuple[np.ndarray, np.ndarray]:
-    """All meshes of a face as one vertex and triangle list."""
-    vertices, faces, start = [], [], 0
-    for mesh in face.meshes.values():
-        vertices.append(mesh.vertices)
-        faces.append(mesh.faces + start)
-        start += mesh.n_vertices
-    return np.concatenate(vertices), np.concatenate(faces)
-
-
-def level_distances(scalable: ScalableFace) -> tuple[np.ndarray, np.ndarray]:
-    """Per level, the mean and the Hausdorff distance between its surface and the finest
-    level's, over the face's size (bounding-box diagonal), as facecast.geometry.distance
-    measures them (exact point-to-triangle distances of surface samples, both ways)."""
-    from facecast.geometry.distance import symmetric_distance
-
-    full_v, full_f = _soup(scalable.face)
-    size = float(np.linalg.norm(np.diff(scalable.face.bounds, axis=0))) or 1.0
-    means, tops = np.zeros(scalable.n_levels), np.zeros(scalable.n_levels)
-    for level in range(scalable.n_levels - 1):
-        v, f = _soup(scalable.level(level))
-        if not len(f) or not len(full_f):
-            means[level] = tops[level] = np.nan
-            continue
-        mean, top = symmetric_distance(v, f, full_v, full_f)
-        means[level], tops[level] = mean / size, top / size
-    return means, tops
 
 
 def mesh_aqos(data: bytes, path: str | os.PathLike | None = None) -> Aqos:

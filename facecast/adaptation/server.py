@@ -124,8 +124,8 @@ if TYPE_CHECKING:
 # aiohttp and the engine (numpy, scipy, lxml) are imported where they are used, so that
 # importing this module (for the serve command) costs little.
 
-__all__ = ["ENGINE_LOCK", "ITEM_NAME", "ContentRoot", "app_stats", "interface", "make_app",
-           "serve", "valid_name"]
+__all__ = ["ENGINE_LOCK", "ITEM_NAME", "ContentRoot", "app_stats", "attribute_number",
+           "interface", "make_app", "serve", "valid_name"]
 
 log = logging.getLogger("facecast.server")
 
@@ -156,6 +156,15 @@ def _app_key() -> web.AppKey:
     web = require("aiohttp.web")
 
     return web.AppKey("facecast_server_state", _State)
+
+
+def attribute_number(attrs: dict, key: str, kind: type) -> int | float | None:
+    """An AQoS attribute as a finite number of ``kind``, or None."""
+    try:
+        value = kind(attrs[key])
+    except (KeyError, ValueError, TypeError):
+        return None
+    return value if math.isfinite(value) else None
 
 
 class _HTTPProblem(Exception):
@@ -227,11 +236,7 @@ class Item:
         attrs = getattr(self.aqos, "attributes", {}) or {}
 
         def number(key: str, kind):
-            try:
-                value = kind(attrs[key])
-            except (KeyError, ValueError, TypeError):
-                return None
-            return value if math.isfinite(value) else None
+            return attribute_number(attrs, key, kind)
 
         return {"name": self.name, "bytes": len(self.data), "frames": number("frames", int),
                 "fps": number("fps", float), "duration": number("duration", float)}
@@ -262,11 +267,7 @@ class DidlItem:
         mesh = self.parts["face"][2]
 
         def number(key: str, kind):
-            try:
-                value = kind(attrs[key])
-            except (KeyError, ValueError, TypeError):
-                return None
-            return value if math.isfinite(value) else None
+            return attribute_number(attrs, key, kind)
 
         pin = mesh.pins.get("MESH_LEVEL")
         return {"name": self.name, "bytes": sum(len(p[0]) for p in self.parts.values()),

@@ -327,8 +327,13 @@ def face_text(facts: Facts) -> list[str]:
         out.append("FAPU:      " + "  ".join(f"{k}={v:.6g}" for k, v in facts["fapu"].items()))
     else:
         out.append(f"FAPU:      not computable ({facts['fapu_error']})")
-    out.append(f"animation tables: {len(facts['table_faps'])} FAPs, {facts['face_def_meshes']} "
-               f"FaceDefMesh, {facts['face_def_transforms']} FaceDefTransform entries")
+    return out + table_lines(facts)
+
+
+def table_lines(facts: dict) -> list[str]:
+    """The animation tables' and high-level definitions' lines of a face's description."""
+    out = [f"animation tables: {len(facts['table_faps'])} FAPs, {facts['face_def_meshes']} "
+           f"FaceDefMesh, {facts['face_def_transforms']} FaceDefTransform entries"]
     if facts["visemes"] or facts["expressions"]:
         out.append(f"high-level definitions: {facts['visemes']} visemes, "
                    f"{facts['expressions']} expressions")

@@ -226,6 +226,9 @@ def level_distances(scalable: ScalableFace, exact: bool = False
     mean, worst = np.zeros(scalable.n_levels), np.zeros(scalable.n_levels)
     for level in range(scalable.n_levels - 1):
         v, f = _soup(scalable.level(level))
+        if not len(f) or not len(full_f):
+            mean[level] = worst[level] = np.nan
+            continue
         m, h = symmetric_distance(v, f, full_v, full_f, exact=exact)
         mean[level], worst[level] = m / size, h / size
     return mean, worst

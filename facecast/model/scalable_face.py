@@ -122,17 +122,19 @@ class ScalableFace:
                                       f"0..{self.n_levels - 1}")
         return int(level)
 
+    def level_mesh(self, name: str, level: int) -> Mesh:
+        """One mesh at a level: its vertex prefix (colours and UVs along) and triangles."""
+        mesh, lv = self.face.meshes[name], self.levels[name]
+        n = int(lv.vertex_counts[level])
+        return Mesh(name, mesh.vertices[:n], lv.level_faces(level),
+                    colors=None if mesh.colors is None else mesh.colors[:n],
+                    uv=None if mesh.uv is None else mesh.uv[:n],
+                    texture=mesh.texture, source=mesh.source)
+
     def level(self, level: int) -> FaceModel:
         """A level as a plain face: vertex prefixes, its triangles and the FAT's prefix."""
         level = self.check_level(level)
-        meshes = []
-        for name, mesh in self.face.meshes.items():
-            n = int(self.levels[name].vertex_counts[level])
-            meshes.append(Mesh(
-                name, mesh.vertices[:n], self.levels[name].level_faces(level),
-                colors=None if mesh.colors is None else mesh.colors[:n],
-                uv=None if mesh.uv is None else mesh.uv[:n],
-                texture=mesh.texture, source=mesh.source))
+        meshes = [self.level_mesh(name, level) for name in self.face.meshes]
         tables = []
         for table in self.face.tables:
             entries = []
@@ -160,7 +162,7 @@ class ScalableFace:
         every FaceDefMesh entry, empty ones too, so the tables line up with the original's)."""
         level = self.check_level(level)
         meshes, levels = [], {}
-        for name, mesh in self.face.meshes.items():
+        for name in self.face.meshes:
             lv = self.levels[name]
             used = np.zeros(len(lv.faces), dtype=bool)
             for k in range(level + 1):
@@ -169,12 +171,7 @@ class ScalableFace:
             blocks = [np.array([[new[s], new[e - 1] + 1] for s, e in lv.blocks[k] if e > s],
                                dtype=np.int64).reshape(-1, 2) for k in range(level + 1)]
             levels[name] = MeshLevels(lv.faces[used], lv.vertex_counts[:level + 1], tuple(blocks))
-            n = int(lv.vertex_counts[level])
-            meshes.append(Mesh(
-                name, mesh.vertices[:n], lv.level_faces(level),
-                colors=None if mesh.colors is None else mesh.colors[:n],
-                uv=None if mesh.uv is None else mesh.uv[:n],
-                texture=mesh.texture, source=mesh.source))
+            meshes.append(self.level_mesh(name, level))
         tables = []
         for table in self.face.tables:
             entries = []

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from facecast.codec.describe import table_lines
 from facecast.codec.fdp.layout import POSITION_BITS, position_step
 from facecast.codec.fdp.reader import decode_fdp, fdp_outline
 
@@ -63,9 +64,4 @@ def fdp_text(facts: dict[str, Any]) -> list[str]:
     out.append("meshes:    " + ", ".join(f"{m['name']} ({m['vertices']} v, {m['triangles']} t)"
                                          for m in facts["meshes"]))
     out.append(f"feature points: {facts['feature_points']} of 84")
-    out.append(f"animation tables: {len(facts['table_faps'])} FAPs, {facts['face_def_meshes']} "
-               f"FaceDefMesh, {facts['face_def_transforms']} FaceDefTransform entries")
-    if facts["visemes"] or facts["expressions"]:
-        out.append(f"high-level definitions: {facts['visemes']} visemes, "
-                   f"{facts['expressions']} expressions")
-    return out
+    return out + table_lines(facts)
