@@ -18,8 +18,8 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
-__all__ = ["CANDIDATES", "SAMPLES", "point_to_surface", "sample_surface", "surface_distance",
-           "symmetric_distance"]
+__all__ = ["CANDIDATES", "SAMPLES", "closest_points", "point_to_surface", "sample_surface",
+           "surface_distance", "symmetric_distance"]
 
 #: Nearest proxy points whose triangles are tried first for each point.
 CANDIDATES = 16
@@ -97,6 +97,20 @@ def point_to_surface(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray
                                       count=int(ptr[-1]))]
             out[open_] = np.minimum(out[open_], _ragged_distance(points[open_], tri, flat, ptr))
     return out
+
+
+def closest_points(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                   candidates: int = CANDIDATES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each point, the nearest point of a surface among its nearest proxies' triangles:
+    distance (k,), triangle (k,) and barycentric weights (k, 3) of that nearest point."""
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    tri = np.ascontiguousarray(vertices[faces], dtype=np.float64)
+    proxies, owners, _ = _proxies(tri)
+    k = min(candidates, len(proxies))
+    _, near = cKDTree(proxies).query(points, k=k)
+    near = np.ascontiguousarray(owners[np.asarray(near, dtype=np.int64).reshape(len(points),
+                                                                                 k)])
+    return _nearest_point(points, tri, near)
 
 
 def surface_distance(a_vertices: np.ndarray, a_faces: np.ndarray, b_vertices: np.ndarray,
@@ -194,3 +208,72 @@ def _ragged_distance(points, tri, flat, ptr):  # pragma: no cover
                 best = d
         out[i] = np.sqrt(best)
     return out
+
+
+@njit(cache=True, nogil=True)
+def _triangle_closest(px, py, pz, t):  # pragma: no cover
+    """Squared distance from a point to a triangle (3, 3) and the barycentric weights of the
+    closest point (by Voronoi region)."""
+    ax, ay, az = t[0, 0], t[0, 1], t[0, 2]
+    abx, aby, abz = t[1, 0] - ax, t[1, 1] - ay, t[1, 2] - az
+    acx, acy, acz = t[2, 0] - ax, t[2, 1] - ay, t[2, 2] - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        u, v, w = 1.0, 0.0, 0.0
+    else:
+        bpx, bpy, bpz = px - t[1, 0], py - t[1, 1], pz - t[1, 2]
+        d3 = abx * bpx + aby * bpy + abz * bpz
+        d4 = acx * bpx + acy * bpy + acz * bpz
+        cpx, cpy, cpz = px - t[2, 0], py - t[2, 1], pz - t[2, 2]
+        d5 = abx * cpx + aby * cpy + abz * cpz
+        d6 = acx * cpx + acy * cpy + acz * cpz
+        vc = d1 * d4 - d3 * d2
+        vb = d5 * d2 - d1 * d6
+        va = d3 * d6 - d5 * d4
+        if d3 >= 0.0 and d4 <= d3:
+            u, v, w = 0.0, 1.0, 0.0
+        elif vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+            s = d1 / (d1 - d3)
+            u, v, w = 1.0 - s, s, 0.0
+        elif d6 >= 0.0 and d5 <= d6:
+            u, v, w = 0.0, 0.0, 1.0
+        elif vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+            s = d2 / (d2 - d6)
+            u, v, w = 1.0 - s, 0.0, s
+        elif va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+            s = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+            u, v, w = 0.0, 1.0 - s, s
+        else:
+            denom = va + vb + vc
+            if denom == 0.0:  # a degenerate triangle: its first corner
+                u, v, w = 1.0, 0.0, 0.0
+            else:
+                v = vb / denom
+                w = vc / denom
+                u = 1.0 - v - w
+    qx = u * t[0, 0] + v * t[1, 0] + w * t[2, 0]
+    qy = u * t[0, 1] + v * t[1, 1] + w * t[2, 1]
+    qz = u * t[0, 2] + v * t[1, 2] + w * t[2, 2]
+    return (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2, u, v, w
+
+
+@njit(cache=True, nogil=True)
+def _nearest_point(points, tri, near):  # pragma: no cover
+    """Nearest point of each point's candidate triangles: distance, triangle, weights."""
+    k = points.shape[0]
+    dist = np.empty(k)
+    which = np.empty(k, np.int64)
+    bary = np.empty((k, 3))
+    for i in range(k):
+        best = np.inf
+        for j in range(near.shape[1]):
+            f = near[i, j]
+            d, u, v, w = _triangle_closest(points[i, 0], points[i, 1], points[i, 2], tri[f])
+            if d < best:
+                best = d
+                which[i] = f
+                bary[i, 0], bary[i, 1], bary[i, 2] = u, v, w
+        dist[i] = np.sqrt(best)
+    return dist, which, bary

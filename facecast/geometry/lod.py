@@ -32,8 +32,15 @@ from scipy.spatial import cKDTree
 
 from facecast.errors import FacecastError
 from facecast.geometry.clusters import cluster_mesh
-from facecast.geometry.collapse import Collapses, collapse_mesh, faces_at, reference_normals
+from facecast.geometry.collapse import (
+    Collapses,
+    collapse_mesh,
+    faces_at,
+    reference_normals,
+    representatives,
+)
 from facecast.geometry.distance import symmetric_distance
+from facecast.geometry.placement import PLACEMENTS, place_level
 from facecast.geometry.simplify import budget
 from facecast.model.face_model import (
     FaceDefMesh,
@@ -42,7 +49,7 @@ from facecast.model.face_model import (
     FeaturePointBinding,
     Mesh,
 )
-from facecast.model.scalable_face import ScalableFace
+from facecast.model.scalable_face import MeshLevels, ScalableFace
 
 __all__ = ["PROXIMITY_REACH", "RESIST", "carry_tables", "fat_weights", "level_distances",
            "level_errors", "proximity_weights", "reduce_face", "scalable_face"]
@@ -171,10 +178,16 @@ def _reduce(face: FaceModel, triangles: int, normals: dict[str, np.ndarray]
     return out, {name: normals[name][maps[name] >= 0] for name in face.meshes}
 
 
-def scalable_face(face: FaceModel, levels: Sequence[int]) -> ScalableFace:
+def scalable_face(face: FaceModel, levels: Sequence[int],
+                  placement: str = "optimal") -> ScalableFace:
     """The face as a multiresolution face with one level per triangle count in ``levels``
-    (total over all meshes, coarse to fine); see the module documentation."""
+    (total over all meshes, coarse to fine); ``placement``: "optimal" (each coarse level's
+    vertices placed to fit the finest surface, ``placement``) or "inplace"; see the module
+    documentation."""
     levels = _check_levels(levels)
+    if placement not in PLACEMENTS:
+        raise FacecastError(f"placement must be one of {', '.join(PLACEMENTS)}, not "
+                            f"{placement!r}")
     normals = _normals(face)  # the input's sides, which no level may turn a triangle from
     if face.n_faces > levels[-1]:
         face, normals = _reduce(face, levels[-1], normals)
@@ -196,8 +209,12 @@ def scalable_face(face: FaceModel, levels: Sequence[int]) -> ScalableFace:
         order, lv = cluster_mesh(record, steps, sorted(first[name]))
         maps[name] = np.empty(mesh.n_vertices, dtype=np.int64)
         maps[name][order] = np.arange(mesh.n_vertices)
+        ordered = _reordered(mesh, order, lv.level_faces(lv.n_levels - 1))
+        if placement == "optimal":
+            lv = _placed(ordered, lv, record, steps, order, maps[name], len(set(first[name])),
+                         normals[name][order])
         mesh_levels[name] = lv
-        meshes.append(_reordered(mesh, order, lv.level_faces(lv.n_levels - 1)))
+        meshes.append(ordered)
     points = {fp: FeaturePointBinding(b.mesh, int(maps[b.mesh][b.vertex]))
               for fp, b in face.feature_points.items()}
     full = FaceModel(meshes, points, carry_tables(face, maps), visemes=face.visemes,
@@ -205,6 +222,26 @@ def scalable_face(face: FaceModel, levels: Sequence[int]) -> ScalableFace:
     scalable = ScalableFace(full, mesh_levels)
     scalable.errors = level_errors(scalable)
     return scalable
+
+
+def _placed(mesh: Mesh, lv: MeshLevels, record: Collapses, steps: list[int],
+            order: np.ndarray, new: np.ndarray, n_fixed: int, normals: np.ndarray
+            ) -> MeshLevels:
+    """The mesh's levels with positions of their own for the coarse levels (feature points,
+    the first ``n_fixed`` vertices, in place)."""
+    positions: list[np.ndarray | None] = []
+    for level in range(lv.n_levels - 1):
+        if steps[level] == 0:
+            positions.append(None)
+            continue
+        root = representatives(record.n_vertices, record.removed, record.kept, steps[level])
+        owner = new[root[order]]
+        n = int(lv.vertex_counts[level])
+        fixed = np.zeros(n, dtype=bool)
+        fixed[:n_fixed] = True
+        positions.append(place_level(mesh.vertices, mesh.faces, lv.level_faces(level), owner,
+                                     fixed, normals))
+    return MeshLevels(lv.faces, lv.vertex_counts, lv.blocks, tuple(positions))
 
 
 def _soup(face: FaceModel) -> tuple[np.ndarray, np.ndarray]:
@@ -221,7 +258,7 @@ def level_distances(scalable: ScalableFace, exact: bool = False
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Mean and Hausdorff distance of every level to the finest, over the face's size (0 for
     the finest); ``exact``: proven nearest triangles (slower; see ``distance``)."""
-    full_v, full_f = _soup(scalable.face)
+    full_v, full_f = _soup(scalable.level(scalable.n_levels - 1))
     size = float(np.linalg.norm(np.ptp(scalable.face.bounds, axis=0))) or 1.0
     mean, worst = np.zeros(scalable.n_levels), np.zeros(scalable.n_levels)
     for level in range(scalable.n_levels - 1):

@@ -4,7 +4,9 @@ Each mesh's vertices are in collapse order, so level ``l`` uses the vertex prefi
 ``vertices[:vertex_counts[l]]``; its triangles are a few contiguous blocks of one list that
 holds every cluster C(i, j) once. The animation table is the full mesh's: a level keeps the
 FaceDefMesh entries of the vertices it has (a prefix selection, no recomputation). Feature
-points lie in every level's prefix.
+points lie in every level's prefix. A coarse level may give its prefix vertices positions of its
+own (``MeshLevels.positions``: the same vertices, moved to fit the finer surface better); its
+normals, computed from the positions, follow them.
 
     levels = {"skin": MeshLevels(faces, vertex_counts, blocks), ...}
     scalable = ScalableFace(full_face, levels)
@@ -33,6 +35,10 @@ class MeshLevels:
     faces: np.ndarray  # (m_all, 3) the triangles of every cluster, in block order
     vertex_counts: np.ndarray  # (L,) vertices of each level, non-decreasing
     blocks: tuple[np.ndarray, ...]  # L arrays (k, 2) of [start, stop) rows of ``faces``
+    #: Per level, the positions (vertex_counts[l], 3) of its prefix vertices, or None: the
+    #: level uses the face's vertices in place. Given for levels 0..L-2 (the finest is the
+    #: face) or 0..L-1; None for all: every level in place. Stored as L entries.
+    positions: tuple[np.ndarray | None, ...] | None = None
 
     def __post_init__(self) -> None:
         self.faces = np.ascontiguousarray(self.faces, dtype=np.int64).reshape(-1, 3)
@@ -41,6 +47,23 @@ class MeshLevels:
         if len(self.blocks) != len(self.vertex_counts) or not len(self.blocks):
             raise FaceDefinitionError("mesh levels: one block list and one vertex count per "
                                       "level are needed")
+        n_levels = len(self.blocks)
+        given = list(self.positions) if self.positions is not None else []
+        if len(given) == n_levels - 1:
+            given.append(None)
+        if given and len(given) != n_levels:
+            raise FaceDefinitionError(f"mesh levels: positions for {len(given)} levels; "
+                                      f"{n_levels - 1} or {n_levels} are needed")
+        placed = []
+        for level, p in enumerate(given or [None] * n_levels):
+            if p is not None:
+                p = np.ascontiguousarray(p, dtype=np.float64)
+                if p.shape != (int(self.vertex_counts[level]), 3):
+                    raise FaceDefinitionError(f"mesh levels: level {level} needs positions "
+                                              f"({int(self.vertex_counts[level])}, 3), not "
+                                              f"{p.shape}")
+            placed.append(p)
+        self.positions = tuple(placed)
         if np.any(np.diff(self.vertex_counts) < 0) or self.vertex_counts[0] < 0:
             raise FaceDefinitionError("mesh levels: vertex counts must not decrease")
         m = len(self.faces)
@@ -72,6 +95,10 @@ class MeshLevels:
     def n_triangles(self, level: int) -> int:
         """Triangles of a level."""
         return int(sum(e - s for s, e in self.blocks[level]))
+
+    def placed(self, level: int) -> bool:
+        """Whether a level has positions of its own (False: its vertices are in place)."""
+        return self.positions[level] is not None
 
 
 class ScalableFace:
@@ -126,13 +153,15 @@ class ScalableFace:
         """One mesh at a level: its vertex prefix (colours and UVs along) and triangles."""
         mesh, lv = self.face.meshes[name], self.levels[name]
         n = int(lv.vertex_counts[level])
-        return Mesh(name, mesh.vertices[:n], lv.level_faces(level),
+        where = mesh.vertices[:n] if lv.positions[level] is None else lv.positions[level]
+        return Mesh(name, where, lv.level_faces(level),
                     colors=None if mesh.colors is None else mesh.colors[:n],
                     uv=None if mesh.uv is None else mesh.uv[:n],
                     texture=mesh.texture, source=mesh.source)
 
     def level(self, level: int) -> FaceModel:
-        """A level as a plain face: vertex prefixes, its triangles and the FAT's prefix."""
+        """A level as a plain face: vertex prefixes (at the level's positions), its triangles
+        and the FAT's prefix."""
         level = self.check_level(level)
         meshes = [self.level_mesh(name, level) for name in self.face.meshes]
         tables = []
@@ -157,9 +186,23 @@ class ScalableFace:
     #: not measured).
     hausdorff: np.ndarray | None = None
 
+    def position_bounds(self) -> np.ndarray:
+        """The box [[min], [max]] of every position of every level (the face's vertices and
+        the levels' own positions)."""
+        boxes = [self.face.bounds]
+        for lv in self.levels.values():
+            boxes += [np.array([p.min(axis=0), p.max(axis=0)]) for p in lv.positions
+                      if p is not None and len(p)]
+        boxes = np.array(boxes)
+        return np.array([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
+
     def truncated(self, level: int) -> ScalableFace:
         """The face with only levels 0..``level``: that level as the full face (its FAT keeps
-        every FaceDefMesh entry, empty ones too, so the tables line up with the original's)."""
+        every FaceDefMesh entry, empty ones too, so the tables line up with the original's).
+        What a stream cut to ``level`` holds: when that level has positions of its own, the
+        face keeps its vertices in place and the last level carries the positions (so
+        ``truncated(l).level(l) == level(l)``); the coarser levels' own positions are left
+        out (those levels are in place)."""
         level = self.check_level(level)
         meshes, levels = [], {}
         for name in self.face.meshes:
@@ -170,8 +213,14 @@ class ScalableFace:
             new = np.cumsum(used) - 1  # monotonic: each block of a kept level stays contiguous
             blocks = [np.array([[new[s], new[e - 1] + 1] for s, e in lv.blocks[k] if e > s],
                                dtype=np.int64).reshape(-1, 2) for k in range(level + 1)]
-            levels[name] = MeshLevels(lv.faces[used], lv.vertex_counts[:level + 1], tuple(blocks))
-            meshes.append(self.level_mesh(name, level))
+            positions = [None] * level + [lv.positions[level]]
+            levels[name] = MeshLevels(lv.faces[used], lv.vertex_counts[:level + 1], tuple(blocks),
+                                      tuple(positions))
+            mesh, n = self.face.meshes[name], int(lv.vertex_counts[level])
+            meshes.append(Mesh(name, mesh.vertices[:n], levels[name].level_faces(level),
+                               colors=None if mesh.colors is None else mesh.colors[:n],
+                               uv=None if mesh.uv is None else mesh.uv[:n],
+                               texture=mesh.texture, source=mesh.source))
         tables = []
         for table in self.face.tables:
             entries = []
@@ -184,7 +233,7 @@ class ScalableFace:
         face = FaceModel(meshes, self.face.feature_points, tables, self.face.visemes,
                          self.face.expressions, name=self.face.name)
         out = ScalableFace(face, levels, self.errors[:level + 1])
-        out.bounds = (self.face.bounds if self.bounds is None else self.bounds).copy()
+        out.bounds = (self.position_bounds() if self.bounds is None else self.bounds).copy()
         if self.hausdorff is not None:
             out.hausdorff = np.asarray(self.hausdorff, dtype=np.float64)[:level + 1].copy()
         return out

@@ -1,0 +1,227 @@
+"""Positions of its own for a coarse level: the level's prefix vertices moved so that its surface
+lies closer to the finest one (a half-edge collapse keeps every survivor in place; the levels
+of a multiresolution face need only keep the same vertices, not their places).
+
+    positions = place_level(vertices, faces, level_faces, owner, fixed, normals)
+
+Two stages, both on the finest mesh's own data:
+
+1. **Quadric placement.** Each level vertex gets the point that minimises its accumulated
+   quadric: the Garland–Heckbert quadrics (face planes and border constraint planes, as the
+   collapse uses them) of every finest vertex that collapsed into it (``owner``). The 3 x 3
+   system is solved about the kept position with the small eigenvalues dropped (a flat or
+   straight neighbourhood leaves the vertex where it is along those directions), and the move
+   is held within the reach of the vertices it stands for.
+2. **Surface fit** (``FIT_PASSES`` passes). Points on the finest surface (its vertices and
+   area-spread samples) are each tied to their nearest point on the level (a triangle and its
+   barycentric weights), and the level's points to their nearest on the finest surface; the
+   positions are then the least-squares solution that brings those level points onto their
+   partners, with a weak pull toward the quadric placement (``FIT_ANCHOR``) that keeps every
+   vertex defined.
+
+Then the rules every level keeps: feature points (``fixed``) stay exactly where they are;
+border vertices are put back on the finest mesh's outline (the nearest point on the border
+edges they stand for); and no triangle may flip or flatten (each keeps a positive area, faces
+the side it faced in place and the side of its corners' reference normals): the corners of a
+triangle that breaks a rule go back toward their places (half way, then all the way) until
+none does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import spsolve
+
+from facecast.geometry.distance import closest_points, sample_surface
+from facecast.geometry.quadrics import mesh_quadrics
+
+__all__ = ["EIGEN_FLOOR", "FIT_ANCHOR", "FIT_PASSES", "FIT_SAMPLES", "PLACEMENTS",
+           "place_level", "quadric_positions"]
+
+#: The placements a multiresolution face can be built with.
+PLACEMENTS = ("optimal", "inplace")
+#: Eigenvalues of the quadric's 3 x 3 part below this share of its largest are dropped.
+EIGEN_FLOOR = 1e-3
+#: Least-squares passes fitting the level to the finest surface after the quadric placement.
+FIT_PASSES = 2
+#: Points sampled on each surface per fitting pass (besides the vertices).
+FIT_SAMPLES = 10_000
+#: Weight of the pull toward the previous positions in the fit, per vertex, as a share of the
+#: mean weight of the point ties a vertex carries.
+FIT_ANCHOR = 0.1
+#: A triangle smaller than this share of the squared size is taken as degenerate.
+_AREA_EPS = 1e-14
+
+
+def _matrices(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    a = np.empty((len(q), 3, 3))
+    a[:, 0, 0], a[:, 0, 1], a[:, 0, 2] = q[:, 0], q[:, 1], q[:, 2]
+    a[:, 1, 0], a[:, 1, 1], a[:, 1, 2] = q[:, 1], q[:, 4], q[:, 5]
+    a[:, 2, 0], a[:, 2, 1], a[:, 2, 2] = q[:, 2], q[:, 5], q[:, 7]
+    return a, -q[:, [3, 6, 8]]
+
+
+def quadric_positions(q: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """The points (k, 3) minimising quadrics (k, 10), searched from ``start`` (k, 3): along
+    directions where a quadric is (nearly) flat the start is kept."""
+    a, b = _matrices(q)
+    w, v = np.linalg.eigh(a)
+    top = w[:, -1:]
+    keep = w > EIGEN_FLOOR * np.maximum(top, 1e-300)
+    r = b - np.einsum("kij,kj->ki", a, start)
+    coef = np.einsum("kji,kj->ki", v, r)
+    coef = np.where(keep, coef / np.where(keep, w, 1.0), 0.0)
+    return start + np.einsum("kij,kj->ki", v, coef)
+
+
+def _border_edges(faces: np.ndarray) -> np.ndarray:
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    u, c = np.unique(e, axis=0, return_counts=True)
+    return u[c == 1]
+
+
+def _onto_segments(points: np.ndarray, who: np.ndarray, a: np.ndarray, b: np.ndarray,
+                   n: int) -> tuple[np.ndarray, np.ndarray]:
+    """For each point index i in 0..n-1, the nearest point on its segments (who == i)."""
+    p = points[who]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab)
+                / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0.0, 1.0)
+    foot = a + t[:, None] * ab
+    d = np.linalg.norm(p - foot, axis=1)
+    order = np.lexsort((d, who))
+    first = order[np.r_[True, who[order][1:] != who[order][:-1]]]
+    out = np.full((n, 3), np.nan)
+    out[who[first]] = foot[first]
+    return out, who[first]
+
+
+def _on_outline(x: np.ndarray, vertices: np.ndarray, border_edges: np.ndarray,
+                owner: np.ndarray, border: np.ndarray) -> np.ndarray:
+    """Border vertices of the level moved to the nearest point of the finest outline among
+    the border edges of the vertices they stand for."""
+    if not len(border_edges):
+        return x
+    ea, eb = border_edges[:, 0], border_edges[:, 1]
+    who = np.concatenate([owner[ea], owner[eb]])
+    seg = np.concatenate([np.arange(len(ea)), np.arange(len(ea))])
+    keep = border[who]
+    who, seg = who[keep], seg[keep]
+    if not len(who):
+        return x
+    foot, hit = _onto_segments(x, who, vertices[ea[seg]], vertices[eb[seg]], len(x))
+    out = x.copy()
+    out[hit] = foot[hit]
+    return out
+
+
+def _bad_triangles(x: np.ndarray, x0: np.ndarray, faces: np.ndarray, normals: np.ndarray,
+                   area_eps: float) -> np.ndarray:
+    """Triangles that flip or flatten at positions x (against their in-place selves and their
+    corners' reference normals)."""
+    v = x[faces]
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    v0 = x0[faces]
+    n0 = np.cross(v0[:, 1] - v0[:, 0], v0[:, 2] - v0[:, 0])
+    side = np.einsum("ij,ij->i", n, normals[faces].sum(axis=1))
+    return ((np.einsum("ij,ij->i", n, n) <= area_eps) | (np.einsum("ij,ij->i", n, n0) <= 0)
+            | (side <= 0))
+
+
+def _unflip(x: np.ndarray, x0: np.ndarray, faces: np.ndarray, normals: np.ndarray,
+            area_eps: float) -> np.ndarray:
+    """x with the corners of bad triangles taken back toward x0 until no triangle is bad
+    that was good in place."""
+    target = x.copy()
+    x = x.copy()
+    allowed = _bad_triangles(x0, x0, faces, normals, area_eps)  # bad already in place
+    share = np.ones(len(x))
+    for _ in range(3):  # half way back, a quarter, then see
+        bad = _bad_triangles(x, x0, faces, normals, area_eps) & ~allowed
+        if not bad.any():
+            return x
+        corners = np.unique(faces[bad])
+        share[corners] *= 0.5
+        x[corners] = x0[corners] + share[corners, None] * (target[corners] - x0[corners])
+    while True:  # all the way back: in place, every triangle is as good as it was
+        bad = _bad_triangles(x, x0, faces, normals, area_eps) & ~allowed
+        if not bad.any():
+            return x
+        x[faces[bad]] = x0[faces[bad]]
+
+
+def _fit(x: np.ndarray, anchor: np.ndarray, free: np.ndarray, vertices: np.ndarray,
+         faces: np.ndarray, level_faces: np.ndarray, samples: int, seed: int) -> np.ndarray:
+    """One least-squares pass bringing the level's surface onto the finest one."""
+    nl = len(x)
+    # finest -> level: points on the finest surface, their nearest points on the level
+    used = np.unique(faces)
+    targets = np.concatenate([vertices[used], sample_surface(vertices, faces, samples, seed)])
+    _, tri, bary = closest_points(targets, x, level_faces)
+    # level -> finest: points on the level, their nearest points on the finest surface
+    lused = np.unique(level_faces)
+    lpoints = np.concatenate([x[lused], sample_surface(x, level_faces, samples, seed + 1)])
+    _, ltri, lbary = closest_points(lpoints, x, level_faces)  # where they lie on the level
+    _, ftri, fbary = closest_points(lpoints, vertices, faces)
+    lt = np.einsum("ij,ijk->ik", fbary, vertices[faces[ftri]])
+    rows_tri = np.concatenate([level_faces[tri], level_faces[ltri]])
+    rows_w = np.concatenate([bary, lbary])
+    rhs = np.concatenate([targets, lt])
+    m = len(rhs)
+    a = sp.csr_matrix((rows_w.ravel(), (np.repeat(np.arange(m), 3), rows_tri.ravel())),
+                      shape=(m, nl))
+    # each tie weighs 1; the pull toward the previous positions FIT_ANCHOR times the ties
+    # of a vertex on average (it keeps vertices no point reaches where they are)
+    anchor_w = FIT_ANCHOR * (m / max(nl, 1))
+    ata = (a.T @ a).tocsr() + sp.diags(np.full(nl, anchor_w))
+    atb = a.T @ rhs + anchor_w * anchor
+    out = anchor.copy()
+    idx, fixed = np.flatnonzero(free), np.flatnonzero(~free)
+    if not len(idx):
+        return out
+    rows = ata[idx]
+    sol = spsolve(rows[:, idx].tocsc(), atb[idx] - rows[:, fixed] @ x[fixed])
+    out[idx] = np.asarray(sol).reshape(-1, 3)
+    return out
+
+
+def place_level(vertices: np.ndarray, faces: np.ndarray, level_faces: np.ndarray,
+                owner: np.ndarray, fixed: np.ndarray, normals: np.ndarray,
+                passes: int = FIT_PASSES, samples: int = FIT_SAMPLES) -> np.ndarray:
+    """Positions (k, 3) of a level's k prefix vertices; ``vertices`` and ``faces``: the finest
+    mesh (its first k vertices are the level's, in place); ``owner``: each finest vertex's
+    level vertex after the collapses; ``fixed``: level vertices that must not move;
+    ``normals``: the reference normals (n, 3) no triangle may turn from."""
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    nl = int(len(fixed))
+    x0 = vertices[:nl].copy()
+    if not len(level_faces) or not nl:
+        return x0
+    q, border, crowded = mesh_quadrics(vertices, faces)
+    qs = np.zeros((nl, 10))
+    np.add.at(qs, owner, q)
+    x = quadric_positions(qs, x0)
+    # no further than the farthest vertex the level vertex stands for
+    reach = np.zeros(nl)
+    np.maximum.at(reach, owner, np.linalg.norm(vertices - x0[owner], axis=1))
+    step = np.linalg.norm(x - x0, axis=1)
+    over = step > reach
+    x[over] = x0[over] + (x[over] - x0[over]) * (reach[over] / step[over])[:, None]
+    stay = np.asarray(fixed, dtype=bool) | crowded[:nl]
+    lborder = border[:nl]
+    edges = _border_edges(faces)
+    x = _finish(x, x0, stay, lborder, vertices, edges, owner, level_faces, normals[:nl])
+    for k in range(passes):
+        fitted = _fit(x, x, ~stay, vertices, faces, level_faces, samples, seed=11 + 2 * k)
+        x = _finish(fitted, x0, stay, lborder, vertices, edges, owner, level_faces,
+                    normals[:nl])
+    return x
+
+
+def _finish(x, x0, stay, border, vertices, edges, owner, level_faces, normals):
+    """The rules: on the outline, fixed vertices in place, no triangle flipped."""
+    x = _on_outline(x, vertices, edges, owner, border)
+    x[stay] = x0[stay]
+    size = float(np.linalg.norm(np.ptp(vertices, axis=0))) or 1.0
+    return _unflip(x, x0, level_faces, normals, _AREA_EPS * size ** 4)
