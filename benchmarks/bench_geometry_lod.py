@@ -9,11 +9,14 @@ kept where it loses them. Printed, in one run:
 * the collapse time from 100k to 1k (every mesh on its budget, feature points pinned), wall
   and CPU time, best of a few runs, and the stages of ``scalable_face`` (reduce, FAT, collapse,
   clusters, errors) for levels 1000, 5000, 20000;
-* per level: ours against pymeshlab (quadric edge collapse, its boundary and topology kept;
-  with optimal placement, and "in place": optimalplacement=False, the survivors keep their
-  places as ours must for the vertex prefix) and fast-simplification (the library
-  ``svg --triangles`` uses): mean and Hausdorff distance, feature points still on a vertex at
-  their place, input vertices still in their place;
+* per level: ours with its own positions per level (``placement="optimal"``, the default) and
+  in place (``placement="inplace"``: every level a subset of the finest vertices at their
+  places) against pymeshlab (quadric edge collapse, its boundary and topology kept; with
+  optimal placement, and "in place": optimalplacement=False) and fast-simplification (the
+  library ``svg --triangles`` uses): mean and Hausdorff distance, feature points still on a
+  vertex at their place, input vertices still in their place; and what the levels' own
+  positions cost in the .fdp stream (the position blocks, and the bytes of the stream cut to
+  each level with and without them);
 * ``ScalableFace.level`` time for each level (the prefix selection of meshes and FAT).
 
 pymeshlab is in the optional extra ``bench`` (``pip install -e ".[bench]"``); without it the
@@ -125,6 +128,24 @@ def _row(label: str, face: FaceModel, meshes, ref, size: float) -> tuple[float, 
     return mean / size, hausdorff / size
 
 
+def _position_bytes(sf, sf_in_place) -> None:
+    """What the levels' own positions cost in the .fdp stream."""
+    from facecast.codec.fdp import fdp_outline, write_fdp
+
+    data, units = write_fdp(sf)
+    outline = fdp_outline(data)
+    flat = fdp_outline(write_fdp(sf_in_place)[0])
+    print("\n.fdp bytes per level (the stream cut to it) with the level's own positions and "
+          "in place; the level's position blocks (deflated u16 code differences):")
+    for level in range(sf.n_levels):
+        blocks = sum(n for k, _m, _s, n in outline.positions if k == level)
+        raw = 6 * sf.n_vertices(level) if blocks else 0
+        print(f"  level {level}: {outline.level_bytes(level):>9,} bytes optimal, "
+              f"{flat.level_bytes(level):>9,} in place; position blocks {blocks:>7,} bytes "
+              f"({raw:,} as raw u16 codes)")
+    print(f"  whole stream: {len(data):,} bytes optimal, {flat.size:,} in place")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--triangles", type=int, default=100_000)
@@ -150,8 +171,11 @@ def main() -> None:
     t2 = time.perf_counter()
     sf = scalable_face(with_fat, LEVELS)
     t3 = time.perf_counter()
+    sf_in_place = scalable_face(with_fat, LEVELS, placement="inplace")
+    t4 = time.perf_counter()
     print(f"scalable_face stages: reduce to {LEVELS[-1]}: {t1 - t0:.2f} s, FAT: {t2 - t1:.2f} s, "
-          f"collapses + clusters + errors: {t3 - t2:.2f} s")
+          f"collapses + clusters + placement + errors: {t3 - t2:.2f} s (in place: "
+          f"{t4 - t3:.2f} s)")
 
     ref = _soup([(m.vertices, m.faces) for m in face.meshes.values()])
     size = float(np.linalg.norm(np.ptp(face.bounds, axis=0)))
@@ -161,18 +185,22 @@ def main() -> None:
           f"{'in place':>10}")
     for level, triangles in enumerate(LEVELS):
         print(f" level {level} ({triangles} asked)")
-        ours_face = sf.level(level)
-        ours = [(n, m.vertices, m.faces) for n, m in ours_face.meshes.items()]
-        mine = _row("ours (half-edge)", face, ours, ref, size)
-        for optimal, label in ((True, "pymeshlab"), (False, "pymeshlab in place")):
+        mine = {}
+        for label, made in (("ours optimal", sf), ("ours in place", sf_in_place)):
+            ours = [(n, m.vertices, m.faces) for n, m in made.level(level).meshes.items()]
+            mine[label] = _row(label, face, ours, ref, size)
+        for optimal, label in ((True, "pymeshlab optimal"), (False, "pymeshlab in place")):
             pml = _pymeshlab(face, triangles, optimal)
             if pml is None:
                 print("  pymeshlab              not installed (pip install -e \".[bench]\")")
                 break
             theirs = _row(label, face, pml, ref, size)
-            print(f"  {'ours / ' + label:<29} {mine[0] / theirs[0]:>11.2f} "
-                  f"{mine[1] / theirs[1]:>11.2f}   (target <= {TARGET_RATIO})")
+            ours = mine["ours optimal" if optimal else "ours in place"]
+            print(f"  {('ours optimal' if optimal else 'ours in place') + ' / ' + label:<36}"
+                  f"{ours[0] / theirs[0]:>4.2f} {ours[1] / theirs[1]:>11.2f}"
+                  + (f"   (target <= {TARGET_RATIO})" if optimal else ""))
         _row("fast-simplification", face, _fast_simplification(face, triangles), ref, size)
+    _position_bytes(sf, sf_in_place)
 
     print("\nScalableFace.level (prefix selection of meshes and FAT):")
     for level in range(sf.n_levels):

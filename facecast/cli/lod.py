@@ -58,7 +58,7 @@ def _build(args: argparse.Namespace, source, say) -> int:
     except ImportError:
         raise FacecastError("lod FACE.xml: this build has no multiresolution simplifier "
                             "(facecast.geometry.lod) yet") from None
-    scalable = scalable_face(face, counts)
+    scalable = scalable_face(face, counts, placement=args.placement or "optimal")
     if scalable.hausdorff is None or all(h != h for h in scalable.hausdorff):
         mean, top = level_distances(scalable)
         scalable.hausdorff = top
@@ -88,6 +88,10 @@ def _extract(args: argparse.Namespace, source, say) -> int:
     if args.levels is not None:
         raise OptionError("levels", "builds a .fdp stream from a face definition; to take a "
                           "level of a .fdp give --level", args.levels)
+    if args.placement is not None:
+        raise OptionError("placement", "places the levels a face definition is simplified to "
+                          "(with --levels); a .fdp stream's levels are already placed",
+                          args.placement)
     check_outputs([args.output], [args.input])
     scalable = registry().load(source, "fdp", reader="lod")
     level = choose_level(scalable, args.level)
@@ -132,6 +136,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="FACE.fdp (with --levels) or FACE.xml (with --level; -: standard "
                    "output)")
+    p.add_argument("--placement", choices=("optimal", "inplace"), default=None,
+                   help="with --levels: give each coarse level positions of its own fitted to "
+                   "the finest surface (optimal, the default; a small block per level in the "
+                   "stream) or keep every level's vertices where the finest has them (inplace)")
     p.add_argument("--gbsd", metavar="FACE.gbsd.xml",
                    help="also write the stream's gBSD (with --levels)")
     add_quiet(p)

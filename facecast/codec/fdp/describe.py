@@ -21,7 +21,8 @@ def _number(value: float) -> float | None:
 
 def describe_fdp(source) -> dict[str, Any]:
     """The facts of a .fdp stream (a Source): levels with triangles, vertices, bytes of the
-    stream cut there and geometric errors; meshes, feature points, tables."""
+    stream cut there, bytes of the level's own positions (0: in place) and geometric errors;
+    meshes, feature points, tables."""
     data = source.data()
     outline = fdp_outline(data, source.name)
     scalable = decode_fdp(data, source.name)
@@ -29,7 +30,8 @@ def describe_fdp(source) -> dict[str, Any]:
     size = float(np.linalg.norm(np.diff(face.bounds, axis=0)))
     step = position_step(outline.box)
     levels = [{"level": k, "triangles": rec.triangles, "vertices": rec.vertices,
-               "bytes": outline.level_bytes(k), "error": _number(rec.error),
+               "bytes": outline.level_bytes(k), "position_bytes": outline.position_bytes(k),
+               "error": _number(rec.error),
                "hausdorff": _number(rec.hausdorff)} for k, rec in enumerate(outline.levels)]
     return {
         "kind": "scalable face definition stream (.fdp)", "name": outline.name,
@@ -57,10 +59,12 @@ def fdp_text(facts: dict[str, Any]) -> list[str]:
            f"{len(facts['meshes'])} meshes",
            f"positions: {facts['position_bits']} bits per axis, step "
            f"{1e6 * max(facts['position_step']):.3g} µm (model units x 1e-6)",
-           "level  triangles  vertices      bytes   mean error  Hausdorff"]
+           "level  triangles  vertices      bytes  own positions   mean error  Hausdorff"]
     for lv in facts["levels"]:
+        own = f"{lv['position_bytes']:,} bytes" if lv.get("position_bytes") else "in place"
         out.append(f"{lv['level']:>5}  {lv['triangles']:>9,}  {lv['vertices']:>8,}  "
-                   f"{lv['bytes']:>9,}  {_error(lv['error']):>11}  {_error(lv['hausdorff']):>9}")
+                   f"{lv['bytes']:>9,}  {own:>13}  {_error(lv['error']):>11}  "
+                   f"{_error(lv['hausdorff']):>9}")
     out.append("meshes:    " + ", ".join(f"{m['name']} ({m['vertices']} v, {m['triangles']} t)"
                                          for m in facts["meshes"]))
     out.append(f"feature points: {facts['feature_points']} of 84")

@@ -25,8 +25,31 @@ FIXED = struct.Struct("<BBBB6f")
 LEVEL = struct.Struct("<IIff")
 #: A block's header: level, mesh, coding of the body, length of the body that follows.
 BLOCK = struct.Struct("<BBBI")
+#: A position block's header: the tag (``POSITIONS_TAG``, which no level number can be), level,
+#: mesh, coding of the body, length of the body that follows.
+POSITIONS = struct.Struct("<BBBBI")
+POSITIONS_TAG = 255
 #: Block codings: the body as it is, or deflated (zlib, RFC 1950).
 STORED, DEFLATED = 0, 1
+#: The kinds of unit that follow the definitions, as data: gBSD label -> (marker pattern,
+#: header struct, header field names, body fields in order as (name, type, count)). A mesh
+#: block adds a level's vertices, triangles, removals and FAT entries; a position block
+#: gives a level's prefix vertices positions of their own (u16 code differences, modulo
+#: 65536, from the in-place codes of the mesh blocks).
+UNIT_KINDS = {
+    ":FDP:Block": ("L{level} M{mesh}", BLOCK, ("level", "mesh", "coding", "length"),
+                   (("vertices", "u32", "1"), ("positions", "u16", "3 vertices"),
+                    ("colours", "u8", "3 vertices if the mesh has colours"),
+                    ("uv", "i16", "2 vertices if the mesh has texture coordinates"),
+                    ("index_width", "u8", "1"), ("triangles", "u32", "1"),
+                    ("triangle_indices", "u<index_width>", "3 triangles"),
+                    ("row_width", "u8", "1"), ("removals", "u32", "1"),
+                    ("removal_ranges", "u<row_width>", "2 removals"),
+                    ("fat_entries", "u32", "1"), ("fat_entry", "record", "fat_entries"))),
+    ":FDP:Positions": ("P{level} M{mesh}", POSITIONS,
+                       ("tag", "level", "mesh", "coding", "length"),
+                       (("vertices", "u32", "1"), ("code_differences", "u16", "3 vertices"))),
+}
 #: The most bytes a deflated block may inflate to (a guard against deflate bombs).
 MAX_INFLATED = 1 << 28
 #: Position quantisation: bits per axis, and the largest code.

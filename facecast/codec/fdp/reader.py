@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import struct as _struct
 import zlib
@@ -21,6 +22,8 @@ from facecast.codec.fdp.layout import (
     MESH_UV,
     NO_SELECT,
     ORIGINS,
+    POSITIONS,
+    POSITIONS_TAG,
     STORED,
     TRANSFORM_FIELDS,
     UV_SCALE,
@@ -72,11 +75,19 @@ class FdpOutline:
     definitions: tuple[int, int]  # start, length
     blocks: tuple[tuple[int, int, int, int], ...]  # level, mesh, start, length (with header)
     size: int
+    #: The position blocks: level, mesh, start, length (with header).
+    positions: tuple[tuple[int, int, int, int], ...] = ()
 
     def level_bytes(self, level: int) -> int:
-        """The size of the stream cut to a level (what gBSDtoBin writes)."""
+        """The size of the stream cut to a level (what gBSDtoBin writes: the blocks up to the
+        level and that level's position blocks)."""
         drop = sum(n for k, _m, _s, n in self.blocks if k > level)
+        drop += sum(n for k, _m, _s, n in self.positions if k != level)
         return self.size - drop - LEVEL.size * (len(self.levels) - level - 1)
+
+    def position_bytes(self, level: int) -> int:
+        """The bytes of a level's position blocks (0: the level is in place)."""
+        return sum(n for k, _m, _s, n in self.positions if k == level)
 
 
 def _header(r: Reader) -> tuple[int, int, np.ndarray, str]:
@@ -103,7 +114,7 @@ def fdp_outline(data: bytes, path: str | os.PathLike | None = None) -> FdpOutlin
     meshes = tuple(_mesh_defs(Reader(data, path, r.pos, defs_end), n_meshes))
     r.pos = defs_end  # the rest of the definitions is not needed for the outline
     definitions = (defs_start, defs_end - defs_start)
-    blocks = []
+    blocks, placed = [], []
     for k in range(n_levels):
         for m in range(n_meshes):
             at = r.pos
@@ -114,10 +125,30 @@ def fdp_outline(data: bytes, path: str | os.PathLike | None = None) -> FdpOutlin
                 raise r.error(f"block L{k} M{m}: unknown coding {coding}", at + 2)
             r.need(length, f"block L{k} M{m}")
             blocks.append((k, m, at, BLOCK.size + length))
+        for at, m, _coding, length in _position_headers(r, k, n_meshes):
+            r.need(length, f"position block P{k} M{m}")
+            placed.append((k, m, at, POSITIONS.size + length))
     if r.pos != r.end:
         raise r.error(f"{r.end - r.pos} bytes after the last block")
     return FdpOutline(VERSION, name, box, tuple(m[0] for m in meshes), records, definitions,
-                      tuple(blocks), len(data))
+                      tuple(blocks), len(data), tuple(placed))
+
+
+def _position_headers(r: Reader, k: int, n_meshes: int):
+    """The headers of level k's position blocks, read where they start (after its mesh
+    blocks): yields (offset, mesh, coding, body length), the reader at the body."""
+    previous = -1
+    while r.pos < r.end and r.data[r.pos] == POSITIONS_TAG:
+        at = r.pos
+        _tag, level, mesh, coding, length = r.unpack(POSITIONS, f"the header of a position "
+                                                     f"block after level {k}")
+        if level != k or not previous < mesh < n_meshes:
+            raise r.error(f"position block P{level} M{mesh} out of place (after level {k}'s "
+                          f"blocks, meshes in order, each once)", at)
+        if coding not in (STORED, DEFLATED):
+            raise r.error(f"position block P{k} M{mesh}: unknown coding {coding}", at + 3)
+        previous = mesh
+        yield at, mesh, coding, length
 
 
 def _mesh_defs(r: Reader, n_meshes: int) -> list[tuple[str, int, str | None]]:
@@ -206,6 +237,8 @@ class _MeshState:
     colors: list
     uv: list
     faces: list
+    codes: list = dataclasses.field(default_factory=list)  # u16 position codes per block
+    placed: dict = dataclasses.field(default_factory=dict)  # level -> its own positions
     n_vertices: int = 0
     n_rows: int = 0
     removals: np.ndarray | None = None
@@ -260,6 +293,23 @@ def decode_fdp(data: bytes, path: str | os.PathLike | None = None) -> ScalableFa
                     raise
                 raise FdpError(f"{exc.message} (byte {exc.offset} of the inflated body)",
                                path, offset=at) from None
+        for at, m, coding, length in _position_headers(r, k, n_meshes):
+            r.need(length, f"position block P{k} M{m}")
+            st = states[m]
+            try:
+                if coding == STORED:
+                    b = Reader(data, path, at + POSITIONS.size, r.pos)
+                else:
+                    b = Reader(_inflate(data[at + POSITIONS.size:r.pos], r, at, k, m), path)
+                st.placed[k] = _read_positions(b, st, k, m, box)
+                if b.pos != b.end:
+                    raise b.error(f"position block P{k} M{m} has {b.end - b.pos} bytes after "
+                                  "its data")
+            except FdpError as exc:
+                if coding != DEFLATED or exc.offset == at:
+                    raise
+                raise FdpError(f"{exc.message} (byte {exc.offset} of the inflated body)",
+                               path, offset=at) from None
     if r.pos != r.end:
         raise r.error(f"{r.end - r.pos} bytes after the last block")
     return _assemble(states, counts, alive, records, fps, tables, fat, visemes, expressions,
@@ -283,8 +333,9 @@ def _read_block(b: Reader, st: _MeshState, k: int, m: int, box: np.ndarray, tabl
                 fat) -> None:
     where = f"block L{k} M{m}"
     n_new = b.u32(f"the vertex count of {where}")
-    st.vertices.append(positions(b.array(np.dtype("<u2"), 3 * n_new, f"the positions of "
-                                         f"{where}").reshape(-1, 3), box))
+    st.codes.append(b.array(np.dtype("<u2"), 3 * n_new, f"the positions of {where}")
+                    .reshape(-1, 3))
+    st.vertices.append(positions(st.codes[-1], box))
     if st.flags & MESH_COLORS:
         st.colors.append(b.array(np.dtype("<u1"), 3 * n_new, f"the colours of {where}")
                          .reshape(-1, 3).astype(np.float64) / COLOR_MAX)
@@ -336,6 +387,19 @@ def _read_block(b: Reader, st: _MeshState, k: int, m: int, box: np.ndarray, tabl
 _WIDTH_COUNT = _struct.Struct("<BI")
 
 
+def _read_positions(b: Reader, st: _MeshState, k: int, m: int, box: np.ndarray) -> np.ndarray:
+    """A position block's positions: the in-place codes plus the differences (mod 65536)."""
+    at = b.pos
+    n = b.u32(f"the vertex count of position block P{k} M{m}")
+    if n != st.n_vertices:
+        raise b.error(f"position block P{k} M{m}: {n} vertices, level {k} of the mesh has "
+                      f"{st.n_vertices}", at)
+    delta = b.array(np.dtype("<u2"), 3 * n, f"the positions of position block P{k} M{m}")
+    base = np.concatenate(st.codes) if st.codes else np.zeros((0, 3), np.uint16)
+    codes = (base.astype(np.int64) + delta.reshape(-1, 3)) % 65536
+    return positions(codes, box)
+
+
 def _level_mask(b: Reader, st: _MeshState, previous: np.ndarray, k: int) -> np.ndarray:
     mask = np.concatenate([previous, np.ones(st.n_rows - len(previous), bool)])
     for s, e in st.removals:
@@ -356,7 +420,8 @@ def _assemble(states, counts, alive, records, fps, tables, fat, visemes, express
     meshes, levels = [], {}
     for m, st in enumerate(states):
         faces = np.concatenate(st.faces) if st.faces else np.zeros((0, 3), np.int64)
-        lv = MeshLevels(faces, counts[m], tuple(_blocks(mask) for mask in alive[m]))
+        lv = MeshLevels(faces, counts[m], tuple(_blocks(mask) for mask in alive[m]),
+                        tuple(st.placed.get(k) for k in range(len(alive[m]))))
         levels[st.name] = lv
         meshes.append(Mesh(st.name, np.concatenate(st.vertices), lv.level_faces(len(alive[m]) - 1),
                            colors=np.concatenate(st.colors) if st.flags & MESH_COLORS else None,

@@ -19,6 +19,8 @@ from facecast.codec.fdp.layout import (
     MESH_UV,
     NO_SELECT,
     ORIGINS,
+    POSITIONS,
+    POSITIONS_TAG,
     STORED,
     TRANSFORM_FIELDS,
     UV_LIMIT,
@@ -173,6 +175,25 @@ def _block(face: FaceModel, name: str, lv: MeshLevels, level: int, box: np.ndarr
     return bytes(out)
 
 
+def _position_block(face: FaceModel, name: str, lv: MeshLevels, level: int,
+                    box: np.ndarray) -> bytes:
+    """A level's own positions of one mesh's prefix: u32 count, then u16 x, y, z code
+    differences (modulo 65536) from the in-place codes."""
+    n = int(lv.vertex_counts[level])
+    base = quantise_positions(face.meshes[name].vertices[:n], box).astype(np.int64)
+    codes = quantise_positions(lv.positions[level], box).astype(np.int64)
+    return struct.pack("<I", n) + ((codes - base) % 65536).astype("<u2").tobytes()
+
+
+def _packed(body: bytes, deflate: bool) -> tuple[bytes, int]:
+    """A body and its coding: deflated when that makes it smaller."""
+    if deflate:
+        packed = zlib.compress(body, DEFLATE_LEVEL)
+        if len(packed) < len(body):
+            return packed, DEFLATED
+    return body, STORED
+
+
 def write_fdp(scalable: ScalableFace, deflate: bool = True) -> tuple[bytes, list[Unit]]:
     """The .fdp stream of a scalable face and the gBSD units describing it (``deflate``:
     each block deflated when that makes it smaller)."""
@@ -182,13 +203,16 @@ def write_fdp(scalable: ScalableFace, deflate: bool = True) -> tuple[bytes, list
         raise FdpError("the .fdp stream holds at most 255 levels and 255 meshes")
     if face.n_vertices >= 1 << 32:
         raise FdpError("too many vertices for the .fdp stream")
-    bounds = face.bounds if scalable.bounds is None else np.asarray(scalable.bounds)
+    bounds = (scalable.position_bounds() if scalable.bounds is None
+              else np.asarray(scalable.bounds))
     box = box_of(bounds)
     for mesh in face.meshes.values():
-        if len(mesh.vertices) and (np.any(mesh.vertices < box[0].astype(np.float64))
-                                   or np.any(mesh.vertices > box[1].astype(np.float64))):
-            raise FdpError(f"mesh {mesh.name!r} has vertices outside the stream's "
-                           "quantisation box")
+        placed = [p for p in scalable.levels[mesh.name].positions if p is not None]
+        for v in [mesh.vertices, *placed]:
+            if len(v) and (np.any(v < box[0].astype(np.float64))
+                           or np.any(v > box[1].astype(np.float64))):
+                raise FdpError(f"mesh {mesh.name!r} has vertices outside the stream's "
+                               "quantisation box")
     mesh_index = {name: i for i, name in enumerate(face.meshes)}
     out = bytearray(MAGIC)
     out += FIXED.pack(VERSION, n_levels, len(face.meshes), 0, *box.ravel())
@@ -209,14 +233,18 @@ def write_fdp(scalable: ScalableFace, deflate: bool = True) -> tuple[bytes, list
     rows = {name: stream_rows(scalable.levels[name], name) for name in face.meshes}
     for k in range(n_levels):
         for name, i in mesh_index.items():
-            body = _block(face, name, scalable.levels[name], k, box, rows[name])
-            coding = STORED
-            if deflate:
-                packed = zlib.compress(body, DEFLATE_LEVEL)
-                if len(packed) < len(body):
-                    body, coding = packed, DEFLATED
+            body, coding = _packed(_block(face, name, scalable.levels[name], k, box,
+                                          rows[name]), deflate)
             units.append(Unit(":FDP:Block", len(out), BLOCK.size + len(body), f"L{k} M{i}"))
             out += BLOCK.pack(k, i, coding, len(body)) + body
+        for name, i in mesh_index.items():  # the level's own positions, where it has them
+            lv = scalable.levels[name]
+            if lv.positions[k] is None:
+                continue
+            body, coding = _packed(_position_block(face, name, lv, k, box), deflate)
+            units.append(Unit(":FDP:Positions", len(out), POSITIONS.size + len(body),
+                              f"P{k} M{i}"))
+            out += POSITIONS.pack(POSITIONS_TAG, k, i, coding, len(body)) + body
     return bytes(out), units
 
 

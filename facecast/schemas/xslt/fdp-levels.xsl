@@ -1,9 +1,11 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- Adapts the gBSD of a .fdp stream (facecast/codec/fdp/, docs/fdp-format.md) to a mesh
      level: keeps the level records and the mesh blocks of levels 0..MESH_LEVEL (markers
-     "L<level>" and "L<level> M<mesh>") and rewrites the header Parameter n_levels. Everything
+     "L<level>" and "L<level> M<mesh>") and the position blocks of level MESH_LEVEL only
+     (marker "P<level> M<mesh>": a coarser level's own positions are of no use to a face cut
+     finer), and rewrites the header Parameter n_levels. Everything
      else (header, definitions) is copied. MESH_LEVEL (a string holding a number, default
-     255: every level) is the finest level kept. Reads both the 2004 and the 2003 draft gBSD
+     255: every level, the stream unchanged) is the finest level kept. Reads both the 2004 and the 2003 draft gBSD
      namespaces and writes what it reads. -->
 <xsl:stylesheet version="1.0" xmlns:xsl="http://www.w3.org/1999/XSL/Transform"
                 xmlns:gbsd="urn:mpeg:mpeg21:2003:01-DIA-gBSD-NS"
@@ -20,6 +22,13 @@
         <xsl:variable name="m" select="concat(' ', normalize-space(@marker), ' ')"/>
         <xsl:variable name="l" select="number(substring-before(substring-after($m, ' L'), ' '))"/>
         <xsl:if test="$l &lt;= $top"><xsl:copy-of select="."/></xsl:if>
+      </xsl:when>
+      <xsl:when test="@syntacticalLabel = ':FDP:Positions'">
+        <xsl:variable name="m" select="concat(' ', normalize-space(@marker), ' ')"/>
+        <xsl:variable name="p" select="number(substring-before(substring-after($m, ' P'), ' '))"/>
+        <xsl:if test="$p = $top or $top &gt;= 255">
+          <xsl:copy-of select="."/>
+        </xsl:if>
       </xsl:when>
       <xsl:otherwise>
         <xsl:copy>
