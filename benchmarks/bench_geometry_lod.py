@@ -9,10 +9,11 @@ kept where it loses them. Printed, in one run:
 * the collapse time from 100k to 1k (every mesh on its budget, feature points pinned), wall
   and CPU time, best of a few runs, and the stages of ``scalable_face`` (reduce, FAT, collapse,
   clusters, errors) for levels 1000, 5000, 20000;
-* per level: ours with its own positions per level (``placement="optimal"``, the default) and
-  in place (``placement="inplace"``: every level a subset of the finest vertices at their
-  places) against pymeshlab (quadric edge collapse, its boundary and topology kept; with
-  optimal placement, and "in place": optimalplacement=False) and fast-simplification (the
+* per level: ours with its own positions per level (``placement="optimal"``, the default:
+  the finest level too is placed when it is reduced from the input) and in place
+  (``placement="inplace"``: every level a subset of the input's vertices at their places)
+  against pymeshlab (quadric edge collapse, its boundary and topology kept; with optimal
+  placement, and "in place": optimalplacement=False) and fast-simplification (the
   library ``svg --triangles`` uses): mean and Hausdorff distance, feature points still on a
   vertex at their place, input vertices still in their place; and what the levels' own
   positions cost in the .fdp stream (the position blocks, and the bytes of the stream cut to
@@ -163,7 +164,7 @@ def main() -> None:
           f"(target <= {TARGET_SECONDS} s: {verdict})")
 
     t0 = time.perf_counter()
-    finest = reduce_face(face, LEVELS[-1])
+    finest = reduce_face(face, LEVELS[-1], placement="optimal")
     t1 = time.perf_counter()
     from facecast.animation.fat import build_fat
 
@@ -171,12 +172,12 @@ def main() -> None:
     t2 = time.perf_counter()
     sf = scalable_face(with_fat, LEVELS)
     t3 = time.perf_counter()
-    sf_in_place = scalable_face(with_fat, LEVELS, placement="inplace")
-    t4 = time.perf_counter()
-    print(f"scalable_face stages: reduce to {LEVELS[-1]}: {t1 - t0:.2f} s, FAT: {t2 - t1:.2f} s, "
-          f"collapses + clusters + placement + errors: {t3 - t2:.2f} s (in place: "
-          f"{t4 - t3:.2f} s)")
-
+    sf_in_place = scalable_face(build_fat(reduce_face(face, LEVELS[-1]))[0], LEVELS,
+                                placement="inplace")
+    print(f"scalable_face stages: reduce to {LEVELS[-1]} (placed): {t1 - t0:.2f} s, FAT: "
+          f"{t2 - t1:.2f} s, collapses + clusters + placement + errors: {t3 - t2:.2f} s")
+    print(f"  (in place: reduce + FAT + collapses + clusters + errors: "
+          f"{time.perf_counter() - t3:.2f} s)")
     ref = _soup([(m.vertices, m.faces) for m in face.meshes.values()])
     size = float(np.linalg.norm(np.ptp(face.bounds, axis=0)))
     print("\ngeometric error against the input surface, over the face's size "

@@ -1,6 +1,7 @@
 """The .fdp stream (docs/fdp-format.md): exact round trip of the quantised face, cuts through the
 adaptation engine equal to the encoding of the truncated face, errors located by byte offset,
-and the mesh AQoS of the issue 14 contract."""
+and the mesh AQoS of the issue 14 contract; levels with positions of their own (position
+blocks): each cut keeps its level's block only and decodes to exactly that level."""
 
 from __future__ import annotations
 
@@ -124,6 +125,30 @@ def scalable():
 
     face, _ = build_fat(default_face(2000))
     return handmade(face, (0.15, 0.4, 1.0))
+
+
+def with_positions(scalable: ScalableFace, seed: int = 1) -> ScalableFace:
+    """The face with positions of their own for the coarse levels: each prefix vertex moved
+    by up to 2 mm (feature points kept), some of them beyond the face's box."""
+    rng = np.random.default_rng(seed)
+    fps = {(b.mesh, b.vertex) for b in scalable.face.feature_points.values()}
+    levels = {}
+    for name, lv in scalable.levels.items():
+        positions = []
+        for level in range(lv.n_levels - 1):
+            n = int(lv.vertex_counts[level])
+            p = scalable.face.meshes[name].vertices[:n] + rng.uniform(-0.002, 0.002, (n, 3))
+            keep = [v for (m, v) in fps if m == name]
+            p[keep] = scalable.face.meshes[name].vertices[keep]
+            positions.append(p)
+        levels[name] = MeshLevels(lv.faces, lv.vertex_counts, lv.blocks, tuple(positions))
+    return ScalableFace(scalable.face, levels, scalable.errors)
+
+
+@pytest.fixture(scope="module")
+def placed(scalable):
+    data, units = write_fdp(with_positions(scalable))
+    return with_positions(scalable), data, fdp_gbsd(units, "face.fdp")
 
 
 @pytest.fixture(scope="module")
@@ -343,3 +368,75 @@ def test_a_simplified_foreign_face_cuts_exactly():
         cut = cut_fdp(data, gbsd, level)
         assert cut == encode_fdp(full.truncated(level))
         same_face(decode_fdp(cut).level(level), full.level(level))
+
+
+def test_levels_with_their_own_positions_round_trip_and_cut_exactly(placed):
+    """Every cut keeps only its level's position blocks, is the encoding of the truncated
+    face, and decodes to exactly that level: its positions within half a quantisation step
+    of the face's own, the feature points exactly in place."""
+    scalable, data, gbsd = placed
+    back = decode_fdp(data)
+    assert encode_fdp(back) == data
+    outline = fdp_outline(data)
+    n_meshes = len(scalable.face.meshes)
+    assert sorted((k, m) for k, m, _s, _n in outline.positions) == [
+        (k, m) for k in range(scalable.n_levels - 1) for m in range(n_meshes)]
+    box = outline.box.astype(np.float64)
+    step = (box[1] - box[0]) / 65535
+    assert np.all(box[0] <= scalable.position_bounds()[0])
+    assert np.all(box[1] >= scalable.position_bounds()[1])
+    where = scalable.face.feature_point_positions()
+    for level in range(scalable.n_levels):
+        cut = cut_fdp(data, gbsd, level)
+        assert cut == encode_fdp(back.truncated(level)), level
+        assert len(cut) == outline.level_bytes(level)
+        kept = fdp_outline(cut).positions
+        assert {k for k, _m, _s, _n in kept} == ({level} if level < scalable.n_levels - 1
+                                                  else set())
+        got = decode_fdp(cut).level(level)
+        same_face(got, back.level(level))
+        want = scalable.level(level)
+        for name, mesh in want.meshes.items():
+            assert np.array_equal(got.meshes[name].faces, mesh.faces)
+            err = np.abs(got.meshes[name].vertices - mesh.vertices)
+            assert np.all(err <= step * 0.5 + 1e-9 * step.max()), (level, name)
+        for fp, pos in got.feature_point_positions().items():
+            assert np.abs(pos - where[fp]).max() <= step.max() * 0.5 + 1e-12
+            assert np.array_equal(pos, back.face.feature_point_positions()[fp])
+    # the full stream's levels are the placed ones, and the in-place stream is another
+    in_place = decode_fdp(encode_fdp(scalable.truncated(scalable.n_levels - 1)))
+    assert not any(lv.placed(0) for lv in in_place.levels.values())
+    assert all(lv.placed(0) for lv in back.levels.values())
+
+
+def test_position_blocks_follow_the_documented_layout(placed):
+    """A stored position block: tag 255, level, mesh, coding 0, u32 length; then u32 n and
+    n x 3 u16 codes that add (modulo 65536) to the in-place codes."""
+    scalable, _, _ = placed
+    stored = encode_fdp(scalable, deflate=False)
+    outline = fdp_outline(stored)
+    box = outline.box.astype(np.float64)
+    names = list(scalable.face.meshes)
+    for level, m, start, length in outline.positions:
+        tag, k, mesh, coding, body = struct.unpack_from("<BBBBI", stored, start)
+        n = int(scalable.levels[names[m]].vertex_counts[level])
+        assert (tag, k, mesh, coding) == (255, level, m, 0)
+        assert body == length - 8 == 4 + 6 * n
+        assert struct.unpack_from("<I", stored, start + 8)[0] == n
+        delta = np.frombuffer(stored, "<u2", 3 * n, start + 12).reshape(n, 3).astype(np.int64)
+        base = np.rint((scalable.face.meshes[names[m]].vertices[:n] - box[0])
+                       / (box[1] - box[0]) * 65535)
+        want = np.rint((scalable.levels[names[m]].positions[level] - box[0])
+                       / (box[1] - box[0]) * 65535)
+        assert np.array_equal((base + delta) % 65536, want)
+
+
+def test_a_misplaced_position_block_is_refused(placed):
+    _, data, _ = placed
+    outline = fdp_outline(data)
+    level, m, start, _length = outline.positions[0]
+    wrong = bytearray(data)
+    wrong[start + 1] = level + 1  # says it is the next level's, among this level's blocks
+    with pytest.raises(FdpError, match="out of place") as info:
+        decode_fdp(bytes(wrong))
+    assert info.value.offset == start

@@ -7,7 +7,10 @@ than two triangles), with no triangle turned against the surface; the triangle c
 those asked; the clusters give each level as a vertex prefix and a few face blocks; colours
 and texture coordinates follow their vertices; and the FAT extracted for a level by prefix
 selection deforms the level like a FAT built directly on it (the standard's test motions:
-open jaw, stretch the lip corners, raise the brows, close the eyelids)."""
+open jaw, stretch the lip corners, raise the brows, close the eyelids). The coarse levels have
+positions of their own (optimal placement): the same vertices moved, feature points exactly in
+place, border vertices on the finest outline, and a smaller error than the same levels in
+place."""
 
 from __future__ import annotations
 
@@ -86,15 +89,19 @@ CASES = {
 
 @pytest.fixture(scope="module")
 def built():
-    """Each case's (name, face, levels, scalable face), built once for the module."""
-    cache = {}
+    """Each case's (name, face, levels, scalable face), built once for the module
+    (``placement``: as ``scalable_face`` takes it)."""
+    cache, faces = {}, {}
 
-    def get(name: str):
-        if name not in cache:
+    def get(name: str, placement: str = "optimal"):
+        if (name, placement) not in cache:
             make, levels = CASES[name]
-            face = make()
-            cache[name] = (name, face, levels, scalable_face(face, levels))
-        return cache[name]
+            if name not in faces:
+                faces[name] = make()
+            face = faces[name]
+            cache[name, placement] = (name, face, levels, scalable_face(face, levels,
+                                                                        placement=placement))
+        return cache[name, placement]
     return get
 
 
@@ -148,19 +155,23 @@ def test_levels_are_manifold_and_unflipped(case):
             key = np.sort(mesh.faces, axis=1)
             assert len(np.unique(key, axis=0)) == len(key)
             assert (key[:, 0] != key[:, 1]).all() and (key[:, 1] != key[:, 2]).all()
-            # each new triangle faces the side of the input surface at its corners (some
-            # input triangles, inside the mouth slit, do not: those are left as they are)
-            normals = _input_normals(face.meshes[name], mesh.vertices)
+            # each new triangle, at the level's positions, faces the side of the input
+            # surface at its corners (some input triangles, inside the mouth slit, do not:
+            # those are left as they are); which input vertex a level vertex is, its place in
+            # the finest level (in place) tells
+            where = sf.face.meshes[name].vertices[:mesh.n_vertices]
+            normals = _input_normals(face.meshes[name], where)
             v = mesh.vertices[mesh.faces]
             n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
             side = np.einsum("ij,ij->i", n, normals[mesh.faces].sum(axis=1))
-            new = ~_is_input_triangle(face.meshes[name], mesh.vertices, mesh.faces)
+            new = ~_is_input_triangle(face.meshes[name], where, mesh.faces)
             assert (side[new] > 0).all(), (level, name, int((side[new] <= 0).sum()))
+            assert (np.linalg.norm(n, axis=1) > 0).all(), (level, name)
 
 
 def _places(original: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """For each vertex, the number of its place among the input's distinct places (a level
-    keeps its vertices where they were)."""
+    """For each vertex, the number of its place among the input's distinct places (the
+    finest level keeps its vertices where the input has them)."""
     places, inverse = np.unique(np.concatenate([original, vertices]), axis=0,
                                 return_inverse=True)
     inverse = inverse.ravel()
@@ -265,8 +276,10 @@ def test_colours_and_uvs_follow_their_vertices(built):
         assert np.allclose(mesh.colors, want, atol=1e-12)
         assert np.allclose(mesh.uv, want[:, :2] * 2.0 - 0.5, atol=1e-12)
     coarse = sf.level(0)
-    for mesh in coarse.meshes.values():
-        assert np.allclose(mesh.colors, (mesh.vertices - lo) / (hi - lo), atol=1e-12)
+    for name, mesh in coarse.meshes.items():
+        where = sf.face.meshes[name].vertices[:mesh.n_vertices]  # the vertex, in place
+        assert np.allclose(mesh.colors, (where - lo) / (hi - lo), atol=1e-12)
+        assert np.allclose(mesh.uv, ((where - lo) / (hi - lo))[:, :2] * 2.0 - 0.5, atol=1e-12)
 
 
 def test_errors_grow_toward_the_coarse_levels(case):
@@ -344,11 +357,65 @@ def test_extracted_fat_deforms_like_a_direct_one(built, name):
             assert err < FAT_TOLERANCE * motion.max(), (level, pose, err / motion.max())
 
 
+def test_coarse_levels_have_their_own_positions_and_the_finest_is_in_place(case):
+    """Optimal placement moves the vertices of the coarse levels (not the finest), and keeps
+    every move within the reach of the region a vertex stands for (a share of the face)."""
+    _, _, _, sf = case
+    size = float(np.linalg.norm(np.ptp(sf.face.bounds, axis=0)))
+    for name, lv in sf.levels.items():
+        assert lv.positions[-1] is None, name
+        for level in range(sf.n_levels - 1):
+            n = int(lv.vertex_counts[level])
+            if n == lv.vertex_counts[-1]:
+                continue  # a mesh no collapse touched at this level
+            moved = np.linalg.norm(lv.positions[level] - sf.face.meshes[name].vertices[:n],
+                                   axis=1)
+            assert moved.max() > 0 and moved.max() < 0.05 * size, (name, level)
+
+
+def test_border_vertices_stay_on_the_finest_outline(case):
+    """A border vertex of a level lies on the finest level's border edges (the eye holes and
+    the mouth slit keep their outline), wherever placement moved it."""
+    _, _, _, sf = case
+    size = float(np.linalg.norm(np.ptp(sf.face.bounds, axis=0)))
+    for name, mesh in sf.face.meshes.items():
+        e = np.sort(np.concatenate([mesh.faces[:, [0, 1]], mesh.faces[:, [1, 2]],
+                                    mesh.faces[:, [2, 0]]]), axis=1)
+        u, c = np.unique(e, axis=0, return_counts=True)
+        edges = u[c == 1]
+        if not len(edges):
+            continue
+        a, b = mesh.vertices[edges[:, 0]], mesh.vertices[edges[:, 1]]
+        for level in range(sf.n_levels - 1):
+            lm = sf.level_mesh(name, level)
+            on = np.unique(edges[np.isin(edges, np.arange(lm.n_vertices)).all(axis=1)])
+            d = _segment_distance(lm.vertices[on][:, None, :], a[None], b[None]).min(axis=1)
+            assert d.max() < 1e-9 * size, (name, level, d.max() / size)
+
+
+@pytest.mark.parametrize("name", ["default", "foreign"])
+def test_optimal_placement_beats_in_place(built, name):
+    """Each coarse level's mean and Hausdorff distance to the finest surface (checked with
+    proven nearest triangles) are smaller with its own positions than in place, on the same
+    vertices and triangles."""
+    _, _, _, placed = built(name)
+    _, _, _, flat = built(name, "inplace")
+    for level in range(placed.n_levels - 1):
+        for lv_a, lv_b in zip(placed.levels.values(), flat.levels.values(), strict=True):
+            assert np.array_equal(lv_a.level_faces(level), lv_b.level_faces(level))
+    mean_a, top_a = level_distances(placed, exact=True)
+    mean_b, top_b = level_distances(flat, exact=True)
+    assert np.all(mean_a[:-1] < 0.85 * mean_b[:-1]), (mean_a, mean_b)
+    assert np.all(top_a[:-1] <= top_b[:-1] * 1.05), (top_a, top_b)
+
+
 def test_bad_levels_are_refused():
     face = _foreign_model(ff.RINGS, ff.COLUMNS, ff.MOUTH_HALF_COLUMNS)
     for levels in ([], [0, 100], [2000, 1000], [1000, 1000], [1.5]):
         with pytest.raises(FacecastError, match="level"):
             scalable_face(face, levels)
+    with pytest.raises(FacecastError, match="placement"):
+        scalable_face(face, [500, 1000], placement="somewhere")
 
 
 def test_compiled_quadrics_match_the_plane_sums():

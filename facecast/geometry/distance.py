@@ -18,8 +18,8 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
-__all__ = ["CANDIDATES", "SAMPLES", "closest_points", "point_to_surface", "sample_surface",
-           "surface_distance", "symmetric_distance"]
+__all__ = ["CANDIDATES", "SAMPLES", "SurfaceIndex", "closest_points", "point_to_surface",
+           "sample_surface", "surface_distance", "symmetric_distance"]
 
 #: Nearest proxy points whose triangles are tried first for each point.
 CANDIDATES = 16
@@ -99,18 +99,31 @@ def point_to_surface(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray
     return out
 
 
+class SurfaceIndex:
+    """A surface's search tree, built once, for nearest-point queries."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
+        self.tri = np.ascontiguousarray(vertices[faces], dtype=np.float64)
+        proxies, self.owners, _ = _proxies(self.tri)
+        self.tree = cKDTree(proxies)
+
+    def closest(self, points: np.ndarray, candidates: int = CANDIDATES
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For each point, the nearest point of the surface among its nearest proxies'
+        triangles: distance (k,), triangle (k,) and barycentric weights (k, 3)."""
+        points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        k = min(candidates, self.tree.n)
+        _, near = self.tree.query(points, k=k)
+        near = np.ascontiguousarray(self.owners[np.asarray(near, dtype=np.int64)
+                                                .reshape(len(points), k)])
+        return _nearest_point(points, self.tri, near)
+
+
 def closest_points(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
                    candidates: int = CANDIDATES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each point, the nearest point of a surface among its nearest proxies' triangles:
     distance (k,), triangle (k,) and barycentric weights (k, 3) of that nearest point."""
-    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-    tri = np.ascontiguousarray(vertices[faces], dtype=np.float64)
-    proxies, owners, _ = _proxies(tri)
-    k = min(candidates, len(proxies))
-    _, near = cKDTree(proxies).query(points, k=k)
-    near = np.ascontiguousarray(owners[np.asarray(near, dtype=np.int64).reshape(len(points),
-                                                                                 k)])
-    return _nearest_point(points, tri, near)
+    return SurfaceIndex(vertices, faces).closest(points, candidates)
 
 
 def surface_distance(a_vertices: np.ndarray, a_faces: np.ndarray, b_vertices: np.ndarray,

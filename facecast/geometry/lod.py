@@ -149,14 +149,23 @@ def _normals(face: FaceModel) -> dict[str, np.ndarray]:
     return {name: reference_normals(m.vertices, m.faces) for name, m in face.meshes.items()}
 
 
-def reduce_face(face: FaceModel, triangles: int) -> FaceModel:
+def reduce_face(face: FaceModel, triangles: int, placement: str = "inplace") -> FaceModel:
     """The face brought to about ``triangles`` triangles by the same collapses (survivors in
-    their original order and place); its tables, feature points, colours and UVs carried."""
-    return _reduce(face, triangles, _normals(face))[0]
+    their original order; in their places, or with ``placement="optimal"`` placed to fit the
+    face's surface as the coarse levels are); its tables, feature points, colours and UVs
+    carried."""
+    return _reduce(face, triangles, _normals(face), _placement(placement))[0]
 
 
-def _reduce(face: FaceModel, triangles: int, normals: dict[str, np.ndarray]
-            ) -> tuple[FaceModel, dict[str, np.ndarray]]:
+def _placement(placement: str) -> str:
+    if placement not in PLACEMENTS:
+        raise FacecastError(f"placement must be one of {', '.join(PLACEMENTS)}, not "
+                            f"{placement!r}")
+    return placement
+
+
+def _reduce(face: FaceModel, triangles: int, normals: dict[str, np.ndarray],
+            placement: str = "inplace") -> tuple[FaceModel, dict[str, np.ndarray]]:
     targets = budget(face, int(triangles))
     weights = fat_weights(face) if face.tables else proximity_weights(face)
     records = _collapse_all(face, targets, weights, normals)
@@ -170,7 +179,21 @@ def _reduce(face: FaceModel, triangles: int, normals: dict[str, np.ndarray]
         order = np.flatnonzero(keep)
         maps[name] = np.full(mesh.n_vertices, -1, dtype=np.int64)
         maps[name][order] = np.arange(len(order))
-        meshes.append(_reordered(mesh, order, maps[name][faces]))
+        reduced = _reordered(mesh, order, maps[name][faces])
+        if placement == "optimal" and steps:
+            # the input with its survivors first, in their new order: they are its prefix
+            perm = np.concatenate([order, np.flatnonzero(~keep)])
+            inverse = np.empty_like(perm)
+            inverse[perm] = np.arange(len(perm))
+            root = representatives(record.n_vertices, record.removed, record.kept, steps)
+            fixed = np.zeros(len(order), dtype=bool)
+            fixed[[int(maps[name][b.vertex]) for b in face.feature_points.values()
+                   if b.mesh == name]] = True
+            where = place_level(mesh.vertices[perm], inverse[mesh.faces], reduced.faces,
+                                maps[name][root[perm]], fixed, normals[name][perm])
+            reduced = Mesh(name, where, reduced.faces, colors=reduced.colors, uv=reduced.uv,
+                           texture=reduced.texture, source=reduced.source)
+        meshes.append(reduced)
     points = {fp: FeaturePointBinding(b.mesh, int(maps[b.mesh][b.vertex]))
               for fp, b in face.feature_points.items()}
     out = FaceModel(meshes, points, carry_tables(face, maps), visemes=face.visemes,
@@ -185,12 +208,10 @@ def scalable_face(face: FaceModel, levels: Sequence[int],
     vertices placed to fit the finest surface, ``placement``) or "inplace"; see the module
     documentation."""
     levels = _check_levels(levels)
-    if placement not in PLACEMENTS:
-        raise FacecastError(f"placement must be one of {', '.join(PLACEMENTS)}, not "
-                            f"{placement!r}")
+    placement = _placement(placement)
     normals = _normals(face)  # the input's sides, which no level may turn a triangle from
     if face.n_faces > levels[-1]:
-        face, normals = _reduce(face, levels[-1], normals)
+        face, normals = _reduce(face, levels[-1], normals, placement)
     if not face.tables:
         from facecast.animation.fat import build_fat
 

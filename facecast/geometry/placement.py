@@ -33,10 +33,10 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
-from facecast.geometry.distance import closest_points, sample_surface
+from facecast.geometry.distance import SurfaceIndex, sample_surface
 from facecast.geometry.quadrics import mesh_quadrics
 
-__all__ = ["EIGEN_FLOOR", "FIT_ANCHOR", "FIT_PASSES", "FIT_SAMPLES", "PLACEMENTS",
+__all__ = ["EIGEN_FLOOR", "FIT_ANCHOR", "FIT_CANDIDATES", "FIT_PASSES", "FIT_SAMPLES", "PLACEMENTS",
            "place_level", "quadric_positions"]
 
 #: The placements a multiresolution face can be built with.
@@ -47,6 +47,8 @@ EIGEN_FLOOR = 1e-3
 FIT_PASSES = 2
 #: Points sampled on each surface per fitting pass (besides the vertices).
 FIT_SAMPLES = 10_000
+#: Nearest proxies whose triangles are tried when a point is tied to a surface in the fit.
+FIT_CANDIDATES = 8
 #: Weight of the pull toward the previous positions in the fit, per vertex, as a share of the
 #: mean weight of the point ties a vertex carries.
 FIT_ANCHOR = 0.1
@@ -152,18 +154,20 @@ def _unflip(x: np.ndarray, x0: np.ndarray, faces: np.ndarray, normals: np.ndarra
 
 
 def _fit(x: np.ndarray, anchor: np.ndarray, free: np.ndarray, vertices: np.ndarray,
-         faces: np.ndarray, level_faces: np.ndarray, samples: int, seed: int) -> np.ndarray:
-    """One least-squares pass bringing the level's surface onto the finest one."""
+         faces: np.ndarray, finest: SurfaceIndex, targets: np.ndarray,
+         level_faces: np.ndarray, samples: int, seed: int) -> np.ndarray:
+    """One least-squares pass bringing the level's surface onto the finest one (``targets``:
+    points on the finest surface, ``finest`` its search tree)."""
     nl = len(x)
+    level = SurfaceIndex(x, level_faces)
     # finest -> level: points on the finest surface, their nearest points on the level
-    used = np.unique(faces)
-    targets = np.concatenate([vertices[used], sample_surface(vertices, faces, samples, seed)])
-    _, tri, bary = closest_points(targets, x, level_faces)
-    # level -> finest: points on the level, their nearest points on the finest surface
+    _, tri, bary = level.closest(targets, FIT_CANDIDATES)
+    # level -> finest: points on the level (their triangle and weights known), their nearest
+    # points on the finest surface
     lused = np.unique(level_faces)
-    lpoints = np.concatenate([x[lused], sample_surface(x, level_faces, samples, seed + 1)])
-    _, ltri, lbary = closest_points(lpoints, x, level_faces)  # where they lie on the level
-    _, ftri, fbary = closest_points(lpoints, vertices, faces)
+    ltri, lbary = _on_level(x, level_faces, lused, samples, seed)
+    lpoints = np.einsum("ij,ijk->ik", lbary, x[level_faces[ltri]])
+    _, ftri, fbary = finest.closest(lpoints, FIT_CANDIDATES)
     lt = np.einsum("ij,ijk->ik", fbary, vertices[faces[ftri]])
     rows_tri = np.concatenate([level_faces[tri], level_faces[ltri]])
     rows_w = np.concatenate([bary, lbary])
@@ -184,6 +188,31 @@ def _fit(x: np.ndarray, anchor: np.ndarray, free: np.ndarray, vertices: np.ndarr
     sol = spsolve(rows[:, idx].tocsc(), atb[idx] - rows[:, fixed] @ x[fixed])
     out[idx] = np.asarray(sol).reshape(-1, 3)
     return out
+
+
+def _on_level(x: np.ndarray, level_faces: np.ndarray, used: np.ndarray, samples: int,
+              seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Points on the level, as triangles and barycentric weights: each used vertex (on one
+    of its triangles) and ``samples`` points spread by area."""
+    first = np.full(len(x), -1, dtype=np.int64)
+    corner = np.zeros(len(x), dtype=np.int64)
+    for k in (2, 1, 0):
+        first[level_faces[:, k]] = np.arange(len(level_faces))
+        corner[level_faces[:, k]] = k
+    vtri = first[used]
+    vbary = np.zeros((len(used), 3))
+    vbary[np.arange(len(used)), corner[used]] = 1.0
+    v = x[level_faces]
+    area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+    if area.sum() <= 0 or samples <= 0:
+        return vtri, vbary
+    rng = np.random.default_rng(seed)
+    tri = rng.choice(len(level_faces), size=samples, p=area / area.sum())
+    r1, r2 = rng.random(samples), rng.random(samples)
+    flip = r1 + r2 > 1
+    r1[flip], r2[flip] = 1 - r1[flip], 1 - r2[flip]
+    bary = np.stack([1 - r1 - r2, r1, r2], axis=1)
+    return np.concatenate([vtri, tri]), np.concatenate([vbary, bary])
 
 
 def place_level(vertices: np.ndarray, faces: np.ndarray, level_faces: np.ndarray,
@@ -212,8 +241,13 @@ def place_level(vertices: np.ndarray, faces: np.ndarray, level_faces: np.ndarray
     lborder = border[:nl]
     edges = _border_edges(faces)
     x = _finish(x, x0, stay, lborder, vertices, edges, owner, level_faces, normals[:nl])
+    if passes:
+        finest = SurfaceIndex(vertices, faces)
+        targets = np.concatenate([vertices[np.unique(faces)],
+                                  sample_surface(vertices, faces, samples, seed=11)])
     for k in range(passes):
-        fitted = _fit(x, x, ~stay, vertices, faces, level_faces, samples, seed=11 + 2 * k)
+        fitted = _fit(x, x, ~stay, vertices, faces, finest, targets, level_faces, samples,
+                      seed=12 + k)
         x = _finish(fitted, x0, stay, lborder, vertices, edges, owner, level_faces,
                     normals[:nl])
     return x
