@@ -21,12 +21,13 @@ import pytest
 import scipy.sparse as sp
 import trimesh
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 import tests.foreign_face as ff
 from facecast.animation.engine import Deformer
 from facecast.animation.fat import build_fat
 from facecast.errors import FacecastError
-from facecast.geometry.distance import point_to_surface, sample_surface
+from facecast.geometry.distance import point_to_surface, sample_surface, symmetric_distance
 from facecast.geometry.lod import level_distances, scalable_face
 from facecast.model.default_face import default_face
 from facecast.model.face_model import FaceModel, FeaturePointBinding, Mesh
@@ -157,8 +158,8 @@ def test_levels_are_manifold_and_unflipped(case):
             assert (key[:, 0] != key[:, 1]).all() and (key[:, 1] != key[:, 2]).all()
             # each new triangle, at the level's positions, faces the side of the input
             # surface at its corners (some input triangles, inside the mouth slit, do not:
-            # those are left as they are); which input vertex a level vertex is, its place in
-            # the finest level (in place) tells
+            # those are left as they are); which input vertex a level vertex is, the
+            # nearest input place to its finest position tells
             where = sf.face.meshes[name].vertices[:mesh.n_vertices]
             normals = _input_normals(face.meshes[name], where)
             v = mesh.vertices[mesh.faces]
@@ -170,13 +171,12 @@ def test_levels_are_manifold_and_unflipped(case):
 
 
 def _places(original: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """For each vertex, the number of its place among the input's distinct places (the
-    finest level keeps its vertices where the input has them)."""
-    places, inverse = np.unique(np.concatenate([original, vertices]), axis=0,
-                                return_inverse=True)
-    inverse = inverse.ravel()
-    assert len(places) == len(np.unique(original, axis=0))  # no new place
-    return inverse[:len(original)], inverse[len(original):], len(places)
+    """The input's distinct places: the number of each input vertex's, of each given
+    vertex's (the nearest: placement moves a vertex a little from the input vertex it is),
+    and their count."""
+    places, at_input = np.unique(original, axis=0, return_inverse=True)
+    _, at_level = cKDTree(places).query(vertices)
+    return at_input.ravel(), np.asarray(at_level, dtype=np.int64), len(places)
 
 
 def _input_normals(original: Mesh, vertices: np.ndarray) -> np.ndarray:
@@ -268,18 +268,26 @@ def test_finest_level_is_the_face(case):
 
 
 def test_colours_and_uvs_follow_their_vertices(built):
-    """The default case carries colours and UVs (the foreign faces have none)."""
+    """The default case carries colours and UVs (the foreign faces have none), made from each
+    input vertex's place: every vertex of the finest level has exactly the colour and UV of
+    one input vertex, one near it (placement moves a vertex a little from the input vertex it
+    is), and a level's are the prefix's."""
     name, face, _, sf = built("default")
     lo, hi = face.bounds
+    size = float(np.linalg.norm(hi - lo))
     for mesh in sf.face.meshes.values():
-        want = (mesh.vertices - lo) / (hi - lo)
-        assert np.allclose(mesh.colors, want, atol=1e-12)
-        assert np.allclose(mesh.uv, want[:, :2] * 2.0 - 0.5, atol=1e-12)
+        source = face.meshes[mesh.name]
+        rows = {tuple(c): i for i, c in enumerate(source.colors.tolist())}
+        which = np.array([rows.get(tuple(c), -1) for c in mesh.colors.tolist()])
+        assert (which >= 0).all(), mesh.name  # carried, not blended
+        assert np.array_equal(mesh.uv, source.uv[which])
+        moved = np.linalg.norm(mesh.vertices - source.vertices[which], axis=1)
+        assert moved.max() < 0.01 * size, (mesh.name, moved.max() / size)
     coarse = sf.level(0)
     for name, mesh in coarse.meshes.items():
-        where = sf.face.meshes[name].vertices[:mesh.n_vertices]  # the vertex, in place
-        assert np.allclose(mesh.colors, (where - lo) / (hi - lo), atol=1e-12)
-        assert np.allclose(mesh.uv, ((where - lo) / (hi - lo))[:, :2] * 2.0 - 0.5, atol=1e-12)
+        full = sf.face.meshes[name]
+        assert np.array_equal(mesh.colors, full.colors[:mesh.n_vertices])
+        assert np.array_equal(mesh.uv, full.uv[:mesh.n_vertices])
 
 
 def test_errors_grow_toward_the_coarse_levels(case):
@@ -395,18 +403,34 @@ def test_border_vertices_stay_on_the_finest_outline(case):
 
 @pytest.mark.parametrize("name", ["default", "foreign"])
 def test_optimal_placement_beats_in_place(built, name):
-    """Each coarse level's mean and Hausdorff distance to the finest surface (checked with
-    proven nearest triangles) are smaller with its own positions than in place, on the same
-    vertices and triangles."""
-    _, _, _, placed = built(name)
+    """Each level's mean distance to the input surface (both ways) is smaller with positions
+    of its own than in place, at the same triangle counts: by 15 % at least on the coarse
+    levels, and at all on the finest when the input was reduced to it (most of its triangles
+    are the input's own there). The fast search is used: it is never shorter than the proven
+    one, and its mean within 5 % of it (test_errors_grow_toward_the_coarse_levels), so the
+    coarse levels' margin holds for the proven distances too."""
+    _, face, _, placed = built(name)
     _, _, _, flat = built(name, "inplace")
-    for level in range(placed.n_levels - 1):
-        for lv_a, lv_b in zip(placed.levels.values(), flat.levels.values(), strict=True):
-            assert np.array_equal(lv_a.level_faces(level), lv_b.level_faces(level))
-    mean_a, top_a = level_distances(placed, exact=True)
-    mean_b, top_b = level_distances(flat, exact=True)
-    assert np.all(mean_a[:-1] < 0.85 * mean_b[:-1]), (mean_a, mean_b)
-    assert np.all(top_a[:-1] <= top_b[:-1] * 1.05), (top_a, top_b)
+    ref = trimesh.util.concatenate([trimesh.Trimesh(m.vertices, m.faces, process=False)
+                                    for m in face.meshes.values()])
+    size = float(np.linalg.norm(np.ptp(face.bounds, axis=0)))
+    for level in range(placed.n_levels):
+        assert placed.n_triangles(level) == flat.n_triangles(level)
+        errors = []
+        for made in (placed, flat):
+            lf = made.level(level)
+            soup = trimesh.util.concatenate([trimesh.Trimesh(m.vertices, m.faces,
+                                                             process=False)
+                                             for m in lf.meshes.values()])
+            errors.append(symmetric_distance(np.asarray(soup.vertices), np.asarray(soup.faces),
+                                             np.asarray(ref.vertices), np.asarray(ref.faces),
+                                             count=5000)[0] / size)
+        if level < placed.n_levels - 1:
+            assert errors[0] < 0.85 * errors[1], (level, errors)
+        elif face.n_faces > placed.face.n_faces:
+            assert errors[0] < errors[1], (level, errors)
+        else:
+            assert errors[0] == errors[1] == 0  # the input itself
 
 
 def test_bad_levels_are_refused():

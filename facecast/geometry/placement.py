@@ -19,7 +19,8 @@ Two stages, both on the finest mesh's own data:
    partners, with a weak pull toward the quadric placement (``FIT_ANCHOR``) that keeps every
    vertex defined.
 
-Then the rules every level keeps: feature points (``fixed``) stay exactly where they are;
+Vertices whose triangles are all the finest mesh's own stay where they are. Then the rules
+every level keeps: feature points (``fixed``) stay exactly where they are;
 border vertices are put back on the finest mesh's outline (the nearest point on the border
 edges they stand for); and no triangle may flip or flatten (each keeps a positive area, faces
 the side it faced in place and the side of its corners' reference normals): the corners of a
@@ -44,7 +45,7 @@ PLACEMENTS = ("optimal", "inplace")
 #: Eigenvalues of the quadric's 3 x 3 part below this share of its largest are dropped.
 EIGEN_FLOOR = 1e-3
 #: Least-squares passes fitting the level to the finest surface after the quadric placement.
-FIT_PASSES = 2
+FIT_PASSES = 1
 #: Points sampled on each surface per fitting pass (besides the vertices).
 FIT_SAMPLES = 10_000
 #: Nearest proxies whose triangles are tried when a point is tied to a surface in the fit.
@@ -75,6 +76,18 @@ def quadric_positions(q: np.ndarray, start: np.ndarray) -> np.ndarray:
     coef = np.einsum("kji,kj->ki", v, r)
     coef = np.where(keep, coef / np.where(keep, w, 1.0), 0.0)
     return start + np.einsum("kij,kj->ki", v, coef)
+
+
+def _touched(faces: np.ndarray, level_faces: np.ndarray, nl: int) -> np.ndarray:
+    """The level vertices on a triangle the finest mesh does not have."""
+    def keys(f):
+        f = np.sort(f, axis=1).astype(np.int64)
+        n = int(max(faces.max(initial=0), level_faces.max(initial=0))) + 1
+        return (f[:, 0] * n + f[:, 1]) * n + f[:, 2]
+    new = ~np.isin(keys(level_faces), keys(faces))
+    out = np.zeros(nl, dtype=bool)
+    out[level_faces[new].ravel()] = True
+    return out
 
 
 def _border_edges(faces: np.ndarray) -> np.ndarray:
@@ -237,7 +250,8 @@ def place_level(vertices: np.ndarray, faces: np.ndarray, level_faces: np.ndarray
     step = np.linalg.norm(x - x0, axis=1)
     over = step > reach
     x[over] = x0[over] + (x[over] - x0[over]) * (reach[over] / step[over])[:, None]
-    stay = np.asarray(fixed, dtype=bool) | crowded[:nl]
+    # a vertex whose triangles are all the finest's own is where it should be
+    stay = np.asarray(fixed, dtype=bool) | crowded[:nl] | ~_touched(faces, level_faces, nl)
     lborder = border[:nl]
     edges = _border_edges(faces)
     x = _finish(x, x0, stay, lborder, vertices, edges, owner, level_faces, normals[:nl])
