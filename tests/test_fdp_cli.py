@@ -10,7 +10,7 @@ import pytest
 
 from facecast.cli import main
 from facecast.codec.face_xml import read_face
-from facecast.codec.fdp import decode_fdp, encode_fdp, fdp_gbsd, write_fdp
+from facecast.codec.fdp import decode_fdp, encode_fdp, fdp_gbsd, fdp_outline, write_fdp
 from tests.test_fdp_stream import handmade, same_face
 
 
@@ -136,12 +136,43 @@ def test_lod_builds_a_stream_its_gbsd_and_aqos(tmp_path):
     table = aqos.modules[0].contents
     back = decode_fdp(data)
     assert back.n_levels == 2
+    # optimal placement by default: the coarse level has its own positions, the finest not
+    assert {k for k, _m, _s, _n in fdp_outline(data).positions} == {0}
     assert all(h == h for h in table["HAUSDORFF_MESH"])  # measured, carried in the stream
     for k in range(2):
         cut = cut_fdp(data, gbsd.read_bytes(), k)
         assert len(cut) == table["BYTES_MESH"][k]
         assert cut == encode_fdp(back.truncated(k))
         same_face(decode_fdp(cut).level(k), back.level(k))
+
+
+@pytest.mark.skipif(importlib.util.find_spec("facecast.geometry.lod") is None,
+                    reason="facecast.geometry.lod (the multiresolution simplifier) is not in "
+                    "this build yet")
+def test_lod_placement_inplace_writes_no_position_blocks(tmp_path, fdp_file, capsys):
+    from facecast.codec.face_xml import write_face
+    from facecast.model.default_face import default_face
+
+    face = tmp_path / "f.xml"
+    made = default_face(1000)
+    write_face(made, face)
+    out = tmp_path / "f.fdp"
+    assert main(["lod", str(face), "--levels", "300,800", "--placement", "inplace", "-o",
+                 str(out), "-q"]) == 0
+    back = decode_fdp(out.read_bytes())
+    assert fdp_outline(out.read_bytes()).positions == ()
+    coarse = back.level(0)
+    for name, mesh in coarse.meshes.items():  # every vertex an input vertex, in its place
+        step = np.ptp(fdp_outline(out.read_bytes()).box.astype(float), axis=0) / 65535
+        source = made.meshes[name].vertices
+        gap = np.abs(mesh.vertices[:, None, :] - source[None]).max(axis=2).min(axis=1)
+        assert gap.max() <= 0.51 * step.max(), name
+    # a .fdp stream's levels are placed already: the option is refused there
+    path, _ = fdp_file
+    level = tmp_path / "level.xml"
+    assert main(["lod", str(path), "--level", "0", "--placement", "optimal", "-o",
+                 str(level)]) == 2
+    assert "--placement" in capsys.readouterr().err and not level.exists()
 
 
 def test_level_on_a_plain_face_definition_is_refused(tmp_path, capsys):

@@ -91,9 +91,13 @@ def _touched(faces: np.ndarray, level_faces: np.ndarray, nl: int) -> np.ndarray:
 
 
 def _border_edges(faces: np.ndarray) -> np.ndarray:
-    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    u, c = np.unique(e, axis=0, return_counts=True)
-    return u[c == 1]
+    """The edges (e, 2) used by one triangle only."""
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]),
+                axis=1).astype(np.int64)
+    n = int(faces.max(initial=0)) + 1
+    keys, counts = np.unique(e[:, 0] * n + e[:, 1], return_counts=True)
+    once = keys[counts == 1]
+    return np.stack([once // n, once % n], axis=1)
 
 
 def _onto_segments(points: np.ndarray, who: np.ndarray, a: np.ndarray, b: np.ndarray,
