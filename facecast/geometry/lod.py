@@ -18,9 +18,12 @@ removed, borders (eye holes, the mouth slit, mesh edges) only shorten along them
 
 The vertices of every mesh are then reordered by collapse step and its triangles grouped into
 clusters (``clusters``); the FAT's coord indices follow the vertices, so ``ScalableFace.level``
-gives each level's FAT by prefix selection. ``errors[l]`` is the geometric error of level l:
-the larger of the mean distances from level to finest and from finest to level, over the
-face's size (bounding box diagonal).
+gives each level's FAT by prefix selection. With ``placement="optimal"`` (the default) each
+coarse level then gets positions of its own for its prefix vertices (``placement``: quadric
+placement and a least-squares fit to the finest surface, feature points fixed), and so do the
+survivors of the reduction to the finest level (against the input's surface).
+``errors[l]`` is the geometric error of level l: the larger of the mean distances from level
+to finest and from finest to level, over the face's size (bounding box diagonal).
 """
 
 from __future__ import annotations
