@@ -24,8 +24,8 @@ every level keeps: feature points (``fixed``) stay exactly where they are;
 border vertices are put back on the finest mesh's outline (the nearest point on the border
 edges they stand for); and no triangle may flip or flatten (each keeps a positive area, faces
 the side it faced in place and the side of its corners' reference normals): the corners of a
-triangle that breaks a rule go back toward their places (half way, then all the way) until
-none does.
+triangle that breaks a rule go back toward their places (half way, a quarter, an eighth, then
+all the way; border vertices all the way at once) until none does.
 """
 
 from __future__ import annotations
@@ -149,14 +149,16 @@ def _bad_triangles(x: np.ndarray, x0: np.ndarray, faces: np.ndarray, normals: np
 
 
 def _unflip(x: np.ndarray, x0: np.ndarray, faces: np.ndarray, normals: np.ndarray,
-            area_eps: float) -> np.ndarray:
+            area_eps: float, border: np.ndarray) -> np.ndarray:
     """x with the corners of bad triangles taken back toward x0 until no triangle is bad
-    that was good in place."""
+    that was good in place (``border`` corners all the way at once: part way along a chord
+    would leave their outline)."""
     target = x.copy()
     x = x.copy()
     allowed = _bad_triangles(x0, x0, faces, normals, area_eps)  # bad already in place
     share = np.ones(len(x))
-    for _ in range(3):  # half way back, a quarter, then see
+    share[border] = 0.0  # halved below: to 0 at the first step
+    for _ in range(3):  # half way back, a quarter, an eighth, then see
         bad = _bad_triangles(x, x0, faces, normals, area_eps) & ~allowed
         if not bad.any():
             return x
@@ -276,4 +278,4 @@ def _finish(x, x0, stay, border, vertices, edges, owner, level_faces, normals):
     x = _on_outline(x, vertices, edges, owner, border)
     x[stay] = x0[stay]
     size = float(np.linalg.norm(np.ptp(vertices, axis=0))) or 1.0
-    return _unflip(x, x0, level_faces, normals, _AREA_EPS * size ** 4)
+    return _unflip(x, x0, level_faces, normals, _AREA_EPS * size ** 4, border)
