@@ -516,6 +516,15 @@ def test_profiles_lists_the_shipped_device_profiles():
         row = rows[facts["profile"]]
         assert f"{facts['display'][0]}x{facts['display'][1]}" in row
         assert f"class {facts['processing_class']}" in row and f"{ctx.bandwidth:,.0f}" in row
+        # the drawing budget as the UED file writes it (facecast:FaceRenderingType/@triangleRate)
+        from importlib import resources
+
+        from lxml import etree
+        ued = etree.fromstring(resources.files("facecast.schemas").joinpath(
+            "ued", f"{facts['profile']}.xml").read_bytes())
+        written = ued.xpath("//@triangleRate")
+        assert written, facts["profile"]
+        assert f"{float(written[0]):,.0f} triangles/s" in row
 
 
 def test_adapt_explain_json_is_the_decision(tmp_path):

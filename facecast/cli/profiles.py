@@ -16,11 +16,16 @@ def profile_facts() -> list[dict]:
 
 
 def table(rows: list[dict]) -> list[str]:
-    """The profiles as a table for people: display, rendering modes, processing, bandwidth."""
+    """The profiles as a table for people: display, rendering modes, processing, drawing,
+    bandwidth, start-up wait."""
     def rate(bits: float | None) -> str:
         return "unknown" if bits is None else f"{bits:,.0f} bit/s"
 
-    cells = [("profile", "display", "renders", "processing", "bandwidth", "capacity", "power")]
+    def drawing(triangles: float | None) -> str:
+        return "no limit" if triangles is None else f"{triangles:,.0f} triangles/s"
+
+    cells = [("profile", "display", "renders", "processing", "drawing", "bandwidth", "capacity",
+              "start-up", "power")]
     for r in rows:
         budget = r["processing_budget"]
         cells.append((
@@ -29,7 +34,8 @@ def table(rows: list[dict]) -> list[str]:
             " ".join(r["rendering"]) or "any",
             f"class {r['processing_class']} ("
             + ("no limit" if budget is None else f"{budget:,.0f} FAP values/s") + ")",
-            rate(r["bandwidth"]), rate(r["capacity"]),
+            drawing(r["triangle_rate"]), rate(r["bandwidth"]), rate(r["capacity"]),
+            f"{r['startup_delay']:g} s",
             "batteries" if r["batteries"] else "mains"))
     widths = [max(len(row[k]) for row in cells) for k in range(len(cells[0]))]
     return ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
@@ -54,7 +60,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("profiles", help="list the shipped device profiles and their limits",
                        description="List the device profiles facecast ships (the contexts "
                        "adapt --context and fetch --context accept by name): display, "
-                       "rendering modes, processing class and budget, bandwidth.")
+                       "rendering modes, processing class and budget, drawing budget "
+                       "(triangles/s), bandwidth, the start-up wait for the face.")
     p.add_argument("--json", action="store_true",
                    help="one JSON object per profile and line, for scripts")
     p.set_defaults(func=run)
