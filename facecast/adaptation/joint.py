@@ -34,9 +34,9 @@ from facecast.adaptation import decision as dec
 from facecast.adaptation.didl import DigitalItem, ItemDecision, Stream, resolve_ref
 from facecast.errors import FileLocatedError
 
-__all__ = ["DISPLAY_TOLERANCE", "JOINT_TERMS", "MESH_PIN", "MESH_TABLES", "AdaptedItem",
-           "JointDecision", "JointError", "adapt_item", "adapt_parts", "item_aqos", "join_aqos",
-           "joint_aqos", "joint_decide", "joint_ucd", "trade_lines"]
+__all__ = ["DISPLAY_TOLERANCE", "FACE_FPS", "JOINT_TERMS", "MESH_PIN", "MESH_TABLES", "AdaptedItem",
+           "JointDecision", "JointError", "adapt_item", "adapt_parts", "face_decide", "face_ucd",
+           "item_aqos", "join_aqos", "joint_aqos", "joint_decide", "joint_ucd", "trade_lines"]
 
 #: The mesh AQoS's decision pin and its look-up tables' outputs (the fdpstream contract).
 MESH_PIN = "MESH_LEVEL"
@@ -50,6 +50,8 @@ JOINT_TERMS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("ERROR_PX", "px", ("ERROR_MESH", "FACE_PIXELS", "mul")),
     ("VISIBLE_ERROR", "px", ("ERROR_PX", f"{DISPLAY_TOLERANCE:g}", "max")),
 )
+#: The frame rate a face adapted alone is assumed to be animated at (MPEG-4's usual 25 fps).
+FACE_FPS = 25.0
 _JOINT_INPUTS = ("BANDWIDTH", "FACE_PIXELS", "TRIANGLE_RATE", "STARTUP_DELAY")
 
 
@@ -99,6 +101,12 @@ def joint_ucd() -> dec.Ucd:
     return dec.ucd_from_xml(item.read_bytes(), "facecast/schemas/ucd/joint.xml")
 
 
+def face_ucd() -> dec.Ucd:
+    """The UCD shipped in facecast/schemas/ucd/face.xml (a face adapted alone)."""
+    item = resources.files("facecast.schemas").joinpath("ucd", "face.xml")
+    return dec.ucd_from_xml(item.read_bytes(), "facecast/schemas/ucd/face.xml")
+
+
 @dataclass
 class JointDecision:
     """The joint AQoS, the inputs the context bound and the optimiser's choice."""
@@ -123,6 +131,11 @@ class JointDecision:
         out["fps"] = f"{values['FPS']:g}"
         return out
 
+    @property
+    def face_only(self) -> bool:
+        """Whether the decision is the face's alone (no animation stream in it)."""
+        return "BITRATE" not in self.aqos.pins
+
 
 def joint_decide(animation: dec.Aqos, mesh: dec.Aqos, context, *, ucd: dec.Ucd | None = None,
                  fixed: Mapping[str, float] | None = None) -> JointDecision:
@@ -143,6 +156,28 @@ def joint_decide(animation: dec.Aqos, mesh: dec.Aqos, context, *, ucd: dec.Ucd |
             outputs[name] = float(env[name][0])
     choice.outputs = outputs
     return JointDecision(aqos, ucd, inputs, choice)
+
+
+def face_decide(mesh: dec.Aqos, context, *, fps: float = FACE_FPS, level: int | None = None,
+                ucd: dec.Ucd | None = None) -> JointDecision:
+    """The mesh level of a face adapted alone, for a context, animated at ``fps``."""
+    from facecast.adaptation.engine import OverrideError
+
+    if not (math.isfinite(fps) and fps > 0):
+        raise OverrideError("fps", "the face's frame rate must be a number above 0", str(fps))
+    rate = dec.Aqos({"FPS": dec.Pin("FPS", "decision", (float(fps),), unit="fps")}, [], {})
+    fixed = {}
+    if level is not None:
+        pin = mesh.pins.get(MESH_PIN)
+        if pin is None or float(level) not in pin.values:
+            levels = ", ".join(pin.label(v) for v in pin.values) if pin else "none"
+            raise OverrideError("level", f"the face has the levels {levels}", str(level))
+        fixed[MESH_PIN] = float(level)
+    if isinstance(context, str | bytes | os.PathLike):
+        from facecast.adaptation.context import read_context
+
+        context = read_context(context)
+    return joint_decide(rate, mesh, context, ucd=ucd or face_ucd(), fixed=fixed)
 
 
 def _amount(value: float, unit: str = "") -> str:
@@ -176,20 +211,25 @@ def trade_lines(joint: JointDecision) -> list[str]:
     o = choice.outputs
     mesh_pin = aqos.pins[MESH_PIN]
     level = choice.values[MESH_PIN]
-    out.append(f"chosen: mesh level {mesh_pin.label(level)} of "
-               f"{', '.join(mesh_pin.label(v) for v in mesh_pin.values)} "
-               f"({_amount(o.get('TRIANGLES_MESH', math.nan))} triangles, "
-               f"{_amount(o.get('BYTES_MESH', math.nan), 'bytes')}, error "
-               f"{o.get('ERROR_PX', math.nan):.2f} px), fps {choice.values['FPS']:g}, LoA "
-               + ", ".join(f"{p.id.removeprefix('LOA_')} {p.label(choice.values[p.id])}"
-                           for p in aqos.decision_pins() if p.id.startswith("LOA_")))
-    out.append(f"  animation {_amount(o.get('BITRATE', math.nan), 'bit/s')} of "
-               f"{_amount(inputs['BANDWIDTH'], 'bit/s')}; decoding "
-               f"{_amount(o.get('COST', math.nan), 'FAP values/s')} of "
-               f"{_amount(inputs['PROCESSING_BUDGET'], 'FAP values/s')}; drawing "
-               f"{_amount(o.get('RENDER_RATE', math.nan), 'triangles/s')} of "
+    chosen = (f"chosen: mesh level {mesh_pin.label(level)} of "
+              f"{', '.join(mesh_pin.label(v) for v in mesh_pin.values)} "
+              f"({_amount(o.get('TRIANGLES_MESH', math.nan))} triangles, "
+              f"{_amount(o.get('BYTES_MESH', math.nan), 'bytes')}, error "
+              f"{o.get('ERROR_PX', math.nan):.2f} px)")
+    drawing = (f"drawing {_amount(o.get('RENDER_RATE', math.nan), 'triangles/s')} of "
                f"{_amount(inputs['TRIANGLE_RATE'], 'triangles/s')}; the face arrives in "
                f"{o.get('STARTUP', math.nan):.3g} s of {inputs['STARTUP_DELAY']:g} s")
+    if joint.face_only:
+        out.append(f"{chosen}, animated at {choice.values['FPS']:g} fps")
+        out.append(f"  {drawing}")
+    else:
+        out.append(f"{chosen}, fps {choice.values['FPS']:g}, LoA "
+                   + ", ".join(f"{p.id.removeprefix('LOA_')} {p.label(choice.values[p.id])}"
+                               for p in aqos.decision_pins() if p.id.startswith("LOA_")))
+        out.append(f"  animation {_amount(o.get('BITRATE', math.nan), 'bit/s')} of "
+                   f"{_amount(inputs['BANDWIDTH'], 'bit/s')}; decoding "
+                   f"{_amount(o.get('COST', math.nan), 'FAP values/s')} of "
+                   f"{_amount(inputs['PROCESSING_BUDGET'], 'FAP values/s')}; {drawing}")
     classes = dec.value_classes(aqos, joint.ucd)
     out.append("what each limit allows, the other choices held:")
     free = []

@@ -1,4 +1,5 @@
-"""``facecast adapt``: a scalable FAP stream adapted to a device's context (MPEG-21 DIA)."""
+"""``facecast adapt``: a scalable FAP stream, a .fdp face stream or a Digital Item adapted to
+a device's context (MPEG-21 DIA)."""
 
 from __future__ import annotations
 
@@ -23,6 +24,8 @@ def run(args: argparse.Namespace) -> int:
     no_stdio(args.output)
     if _is_item(args.input):
         return _adapt_item(args)
+    if _is_face(args.input):
+        return _adapt_face(args)
     if args.gbsd is None:
         raise FacecastError("--gbsd is required for an .fba stream (a Digital Item names "
                             "its gBSDs itself)")
@@ -94,6 +97,88 @@ def _is_item(name: str) -> bool:
     except OSError:
         return False
     return found is not None and found.name == "didl"
+
+
+def _is_face(name: str) -> bool:
+    """Whether the input is a .fdp face stream (by content)."""
+    try:
+        found = registry().identify(name)
+    except OSError:
+        return False
+    return found is not None and found.name == "fdp"
+
+
+def _adapt_face(args: argparse.Namespace) -> int:
+    """A .fdp face stream alone cut to the mesh level the context allows."""
+    say = output(args, data_on_stdout=args.json).say
+    from facecast.adaptation.decision import aqos_from_xml
+    from facecast.adaptation.joint import FACE_FPS, face_decide, trade_lines
+    from facecast.adaptation.mesh import adapt_fdp, mesh_aqos
+    from facecast.fileio import write_bytes_atomic
+
+    for option in ("loa", "stylesheet"):
+        if getattr(args, option) is not None:
+            raise FacecastError(f"--{option}: a .fdp face stream has no levels of "
+                                "articulation and is cut by the packaged stylesheet; "
+                                "choose its mesh level with --context or --level")
+    fps = FACE_FPS
+    if args.fps is not None:
+        try:
+            fps = float(args.fps)
+        except ValueError:
+            fps = float("nan")
+        if not (fps == fps and 0 < fps < float("inf")):
+            raise FacecastError(f"--fps {args.fps}: for a face alone, the frame rate it will "
+                                "be animated at, in frames/s such as 25")
+    if args.context is None and args.level is None:
+        raise FacecastError("give the device's --context (a UED file or a profile), or "
+                            "choose the mesh level with --level")
+    no_stdio(args.gbsd_out, option="--gbsd-out")
+    source = Path(args.input)
+    gbsd_path = Path(args.gbsd) if args.gbsd else source.with_name(source.stem + ".gbsd.xml")
+    if not gbsd_path.is_file():
+        raise FacecastError(f"{gbsd_path}: no such file (the face stream's gBSD: give it with "
+                            "--gbsd, or write it with facecast lod --gbsd)")
+    aqos_file = Path(args.aqos) if args.aqos else aqos_path_for(source)
+    if args.aqos and not aqos_file.is_file():
+        raise FacecastError(f"{aqos_file}: no such file")
+    check_outputs([args.output] + ([args.gbsd_out] if args.gbsd_out else []),
+                  [args.input, gbsd_path] + ([aqos_file] if aqos_file.is_file() else []))
+    data = source.read_bytes()
+    aqos = (aqos_from_xml(aqos_file.read_bytes(), aqos_file) if aqos_file.is_file()
+            else mesh_aqos(data, source))
+    context = read_context_or_none(args.context)
+    if context is None:  # --level alone: nothing limits the choice
+        from facecast.adaptation.engine import unconstrained_context
+
+        context = unconstrained_context()
+    joint = face_decide(aqos, context, fps=fps, level=args.level)
+    level = int(joint.decision.values["MESH_LEVEL"])
+    cut, cut_gbsd = adapt_fdp(data, gbsd_path.read_bytes(), level, path=source,
+                              gbsd_path=gbsd_path)
+    if args.explain and not args.json:
+        say(*trade_lines(joint))
+    write_bytes_atomic(args.output, cut)
+    if args.gbsd_out:
+        write_bytes_atomic(args.gbsd_out, cut_gbsd)
+    chosen = ", ".join(f"{k} {v}" for k, v in joint.summary().items())
+    say(f"wrote {args.output}  ({len(cut):,} of {len(data):,} bytes; {context.name}: {chosen}"
+        f"{'' if joint.decision.feasible else '; no level met every limit'})")
+    if args.gbsd_out:
+        say(f"wrote {args.gbsd_out}  (the cut stream's gBSD)")
+    if args.json:
+        from facecast.codec.describe import finite
+
+        decision = joint.decision
+        facts = {"input": args.input, "output": args.output, "context": context.name,
+                 "chosen": joint.summary(), "feasible": bool(decision.feasible),
+                 "values": {k: finite(v) for k, v in decision.values.items()},
+                 "outputs": {k: finite(v) for k, v in decision.outputs.items()},
+                 "bytes": len(cut), "input_bytes": len(data)}
+        if args.explain:
+            facts["explanation"] = trade_lines(joint)
+        print_json(facts)
+    return 0
 
 
 def _adapt_item(args: argparse.Namespace) -> int:
@@ -188,18 +273,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``adapt`` subcommand."""
     p = sub.add_parser("adapt", help="adapt an .fba stream or a Digital Item to a device",
                        description=run.__doc__)
-    p.add_argument("input", help="the scalable .fba stream, or a Digital Item (ITEM.didl.xml, "
-                   "from facecast package)")
-    p.add_argument("--gbsd", help="the .fba stream's gBSD (written by facecast encode --gbsd); "
-                   "required for an .fba stream")
+    p.add_argument("input", help="the scalable .fba stream, a .fdp face stream (from facecast "
+                   "lod), or a Digital Item (ITEM.didl.xml, from facecast package)")
+    p.add_argument("--gbsd", help="the stream's gBSD (written by facecast encode --gbsd or lod "
+                   "--gbsd); required for an .fba stream; for a .fdp, STEM.gbsd.xml beside it "
+                   "by default")
     p.add_argument("--context",
                    help="a UED file or a profile: pc, laptop, pda, phone-svg, thin-link "
                    "(not needed with --loa or --fps)")
     p.add_argument("-o", "--output", required=True, help="the adapted .fba stream; for a "
                    "Digital Item, the folder that receives both adapted streams, the "
                    "animation's gBSD and the adapted item")
-    p.add_argument("--level", type=int, help="override (Digital Item): the face's mesh level "
-                   "(0 is the coarsest)")
+    p.add_argument("--level", type=int, help="override (Digital Item or .fdp): the face's "
+                   "mesh level (0 is the coarsest)")
     p.add_argument("--gbsd-out", help="also write the adapted stream's gBSD")
     p.add_argument("--explain", action="store_true",
                    help="print the candidates the decision rejected and why")
@@ -208,7 +294,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--loa", help="override: a level (high, medium, low, verylow) or per region, "
                    "e.g. jaw=high,eyes=low")
     p.add_argument("--fps", help="override: the frame rate, full or half (the stream's or "
-                   "half of it), or in frames/s such as 12.5")
+                   "half of it), or in frames/s such as 12.5; for a .fdp alone, the rate the "
+                   "face will be animated at (default 25), which sets its triangles/s")
     p.add_argument("--aqos", help="the stream's AQoS (default: STEM.aqos.xml beside it)")
     p.add_argument("--stylesheet", help="an XSLT of your own instead of the packaged one")
     add_quiet(p)

@@ -4,7 +4,7 @@
      interest is the jaw (mouth, lips). Portrait 360x640 display; processing class 1 (300 FAP
      values/s), which binds: a full 68-FAP stream at 25 fps is 1,700 values/s. 384 kbit/s of a
      2 Mbit/s (3G) link are available, which does not bind a 1-2 kbit/s FAP stream. Its SVG
-     viewer draws 12,000 triangles (paths)/s (triangleRate; the chapter's 484-polygon SVG face
+     viewer draws 12,100 triangles (paths)/s (triangleRate; the chapter's 484-polygon SVG face
      at 25 fps), which binds a face mesh. See ../README.md, "Usage environment (UED) subset
      and device profiles". -->
 <DIA xmlns="urn:mpeg:mpeg21:2003:01-DIA-NS"
@@ -32,7 +32,7 @@
                             batteryTimeRemaining="10800"/>
         <TerminalCapability xsi:type="facecast:FaceRenderingType" renderingModes="svg"
                             processingClass="1"
-                            triangleRate="12000"/>
+                            triangleRate="12100"/>
       </Terminal>
     </UsageEnvironmentProperty>
     <UsageEnvironmentProperty xsi:type="NetworksType">
