@@ -77,3 +77,21 @@ def test_items_list_digital_items_and_a_stream_item_has_no_face(root, url):
     with pytest.raises(FetchError, match="no face") as info:
         fetch(f"{url}/items/plain", "pc", part="face", timeout=60)
     assert info.value.status == 404
+
+
+def test_fetch_face_writes_both_streams_of_one_decision(root, url, tmp_path, capsys):
+    face, anim = tmp_path / "face.fdp", tmp_path / "anim.fba"
+    assert main(["fetch", f"{url}/items/talk", "--context", "pda", "-o", str(anim), "--face",
+                 str(face), "--timeout", "60"]) == 0
+    local = adapt_item(read_item(root / "talk.didl.xml"), root, "pda")
+    assert face.read_bytes() == local.face and anim.read_bytes() == local.animation
+    said = capsys.readouterr().out
+    assert f"mesh level {local.summary()['mesh_level']}" in said
+    # a FAP-stream item has no face: an error with the reason, and neither file is written
+    (root / "plain.fba").write_bytes((root / "anim.fba").read_bytes())
+    (root / "plain.gbsd.xml").write_bytes((root / "anim.gbsd.xml").read_bytes())
+    face2, anim2 = tmp_path / "f2.fdp", tmp_path / "a2.fba"
+    assert main(["fetch", f"{url}/items/plain", "--context", "pc", "-o", str(anim2), "--face",
+                 str(face2), "--timeout", "60"]) == 2
+    assert "no face" in capsys.readouterr().err
+    assert not face2.exists() and not anim2.exists()

@@ -9,7 +9,7 @@ from facecast.cli.common import add_quiet, output
 
 def decision_text(decision: dict) -> str:
     """The server's decision as 'region=level, ..., N fps'."""
-    parts = [f"{k}={v}" for k, v in decision.items() if k != "fps"]
+    parts = [f"{k}={v}" for k, v in decision.items() if k not in ("fps", "triangles")]
     if "fps" in decision:
         parts.append(f"{decision['fps']} fps")
     return ", ".join(parts) or "no decision"
@@ -22,9 +22,24 @@ def run(args: argparse.Namespace) -> int:
     from facecast.adaptation.engine import parse_fps
 
     fps = parse_fps(args.fps) if args.fps is not None else None
-    size, decision = fetch_to_file(args.url, args.context, args.output, loa=args.loa,
-                                   fps=fps, timeout=args.timeout)
-    say(f"wrote {args.output}  ({size} bytes; {decision_text(decision)})")
+    if args.face is None:
+        size, decision = fetch_to_file(args.url, args.context, args.output, loa=args.loa,
+                                       fps=fps, timeout=args.timeout)
+        say(f"wrote {args.output}  ({size} bytes; {decision_text(decision)})")
+        return 0
+    from facecast.adaptation.client import fetch_item
+    from facecast.cli.common import check_outputs, no_stdio
+    from facecast.fileio import write_bytes_atomic
+
+    no_stdio(args.face, option="--face")
+    check_outputs([args.output, args.face], [])
+    face, animation, decision = fetch_item(args.url, args.context, loa=args.loa, fps=fps,
+                                           timeout=args.timeout)
+    write_bytes_atomic(args.face, face)
+    write_bytes_atomic(args.output, animation)
+    say(f"wrote {args.face}  ({len(face):,} bytes: the face at mesh level "
+        f"{decision.get('mesh_level', '?')}, {decision.get('triangles', '?')} triangles)",
+        f"wrote {args.output}  ({len(animation):,} bytes; {decision_text(decision)})")
     return 0
 
 
@@ -38,6 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--context", required=True, metavar="CONTEXT",
                    help="a device profile name or the path of a UED file")
     p.add_argument("-o", "--output", required=True, metavar="OUT.fba")
+    p.add_argument("--face", metavar="OUT.fdp", help="for a Digital Item: also write its face, "
+                   "cut to the mesh level of the same decision")
     p.add_argument("--loa", help="level of articulation: LEVEL or REGION=LEVEL,...")
     p.add_argument("--fps", help="the frame rate, full or half (the stream's or half of it), "
                    "or in frames/s such as 12.5")
