@@ -118,6 +118,15 @@ class _BitWriter:
             self._pending_n = 0
 
 
+#: The most digits an address or length may have (a stream under 10^18 units).
+MAX_DIGITS = 18
+
+
+def _clip(text: str, width: int = 60) -> str:
+    """A value as errors quote it: at most ``width`` characters."""
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
 def _where(el: etree._Element) -> str:
     """How a message names an element: its local name, Parameter name, and source line."""
     name = etree.QName(el).localname if isinstance(el.tag, str) else "node"
@@ -147,14 +156,17 @@ class _Walk:
         text = el.get(attr)
         if text is None:
             return None
-        if text.isascii() and text.isdigit():
+        if text.isascii() and text.isdigit() and len(text) <= MAX_DIGITS:
             return int(text)
         stripped = text.strip()
         if _NON_NEGATIVE.fullmatch(stripped):
+            if len(stripped.lstrip("+").lstrip("0")) > MAX_DIGITS:
+                raise self.error(el, f"{attr} has {len(stripped):,} digits: no stream is that "
+                                     f"long (at most {MAX_DIGITS} digits)")
             return int(stripped)
         if _INTEGER.fullmatch(stripped):
-            raise self.error(el, f"{attr} {stripped} is negative")
-        raise self.error(el, f"{attr} {text!r} is not a non-negative integer")
+            raise self.error(el, f"{attr} {_clip(stripped)} is negative")
+        raise self.error(el, f"{attr} {_clip(text)!r} is not a non-negative integer")
 
     def address_unit(self, el: etree._Element, inherited: int | None) -> int | None:
         """The addressUnit in force at el, in bits."""
@@ -220,10 +232,12 @@ class _Walk:
                     if fast and not len(child) and child not in overrides:
                         # fast path: a leaf with inherited addressing and plain numbers
                         s, n = child.get("start"), child.get("length")
-                        if n is not None and n.isdigit() and n.isascii():
+                        if (n is not None and n.isdigit() and n.isascii()
+                                and len(n) <= MAX_DIGITS):
                             if fmode == _CONSECUTIVE:
                                 start = frame.cursor if s is None else -1
-                            elif s is not None and s.isdigit() and s.isascii():
+                            elif (s is not None and s.isdigit() and s.isascii()
+                                  and len(s) <= MAX_DIGITS):
                                 start = int(s) * fbits
                                 if fmode == _OFFSET:
                                     start += frame.start
@@ -366,7 +380,10 @@ class _Walk:
                                  f"{type_name}")
         text = (v.text or "").strip()
         if not _INTEGER.fullmatch(text):
-            raise self.error(el, f"Value {v.text!r} is not an integer")
+            raise self.error(el, f"Value {_clip(v.text or '')!r} is not an integer")
+        if len(text.lstrip("+-").lstrip("0")) > 20:  # wider than any 64-bit value
+            raise self.error(el, f"Value has {len(text):,} digits: it does not fit "
+                                 f"{type_name} in {width} bits")
         number = int(text)
         low, high = (-(1 << (width - 1)), (1 << (width - 1)) - 1) if signed else (0,
                                                                                 (1 << width) - 1)

@@ -21,7 +21,9 @@ from facecast.mpeg4.visemes import (
     VISEME_FIELD_LIMIT,
 )
 
-_HEADER = re.compile(r"^\s*(\S+)\s+(?:(.*?)\s+)?(\S+)\s+(\S+)\s*$")
+#: The longest header line read (a name of a few hundred characters fits; a stranger's
+#: megabyte of blanks is refused at once instead of being scanned).
+HEADER_LIMIT = 4096
 _BLANK_LINE = re.compile(rb"\n[ \t\r\f\v]*\n")
 _VERSION = re.compile(r"^[0-9]+(\.[0-9]+)?$")
 _WHOLE = re.compile(r"^[0-9]+$")
@@ -63,6 +65,8 @@ def parse_fap(data: bytes | str, path: str | os.PathLike | None = None) -> FapSe
     if isinstance(data, str):
         data = data.encode("utf-8")
     data = data.removeprefix(b"\xef\xbb\xbf")  # a UTF-8 byte order mark some editors write
+    if b"\n" not in data and b"\r" in data:
+        data = data.replace(b"\r", b"\n")  # old Mac line ends (CR alone)
     lines = data.split(b"\n")
     while lines and not lines[-1].strip():
         lines.pop()  # the final line end, and blank lines at the end
@@ -154,11 +158,18 @@ def _parse_header(raw: bytes, path, lineno: int) -> tuple[str, str, float, int]:
         line = raw.decode("utf-8")
     except UnicodeDecodeError:
         line = raw.decode("latin-1")  # Windows paths in names written by older tools
-    match = _HEADER.match(line)
     expected = "a header 'VERSION NAME FPS NFRAMES'"
-    if not match:
-        raise FapFormatError(f"expected {expected}, found {line.strip()!r}", path, lineno)
-    version, name, fps_text, frames_text = match.groups()
+    if len(line) > HEADER_LIMIT:
+        raise FapFormatError(f"expected {expected}, found a first line of {len(line):,} "
+                             f"characters (at most {HEADER_LIMIT:,})", path, lineno)
+    words = line.split()
+    if len(words) < 3:
+        shown = line.strip()
+        shown = shown if len(shown) <= 80 else shown[:77] + "..."
+        raise FapFormatError(f"expected {expected}, found {shown!r}", path, lineno)
+    version, fps_text, frames_text = words[0], words[-2], words[-1]
+    # the name is what lies between the version and the rate, its own blanks kept
+    name = line.strip()[len(version):].rsplit(None, 2)[0].strip() if len(words) > 3 else ""
     if not _VERSION.match(version):
         raise FapFormatError(f"expected {expected}: VERSION must be a number such as 2.1, "
                              f"found {version!r}", path, lineno)

@@ -115,8 +115,8 @@ _XML_PROLOGUE = re.compile(rb"\s*(?:<\?xml[^>]*\?>\s*)?(?:<!--.*?-->\s*|<\?[^>]*
                            re.S)
 _ROOT_TAG = re.compile(rb"<([A-Za-z_][\w.\-]*:)?([A-Za-z_][\w.\-]*)")
 _XSI_TYPE = re.compile(rb"""xsi:type\s*=\s*["'](?:[\w.\-]+:)?([\w.\-]+)["']""")
-_FAP_HEADER = re.compile(rb"[ \t]*\d+(?:\.\d+)*[ \t]+\S.*?[ \t]+[0-9.]+[ \t]+\d+[ \t]*\r?$",
-                         re.M)
+_FAP_VERSION = re.compile(rb"\d+(?:\.\d+)*")
+_FAP_RATE = re.compile(rb"[0-9.]+")
 
 
 def xml_root(head: bytes) -> str | None:
@@ -152,7 +152,9 @@ def looks_like_fap(head: bytes) -> bool:
         if not stripped or stripped.startswith(b"#"):
             continue
         body = stripped[3:] if stripped.startswith(b"\xef\xbb\xbf") else stripped
-        return bool(_FAP_HEADER.fullmatch(body))
+        words = body.split()  # VERSION NAME... FPS NFRAMES, read in linear time
+        return (len(words) >= 4 and bool(_FAP_VERSION.fullmatch(words[0]))
+                and bool(_FAP_RATE.fullmatch(words[-2])) and words[-1].isdigit())
     return False
 
 

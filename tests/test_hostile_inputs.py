@@ -1,0 +1,88 @@
+"""Inputs a stranger may send, found by mutation (issue 17, section 0): each gets a clear error
+naming the file and place, in linear time, never a traceback or a hang."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import pytest
+
+from facecast.cli import main
+from facecast.codec.fap_text import HEADER_LIMIT, parse_fap
+from facecast.codec.formats import looks_like_fap
+from facecast.errors import FacecastError
+
+#: A bound on a subprocess that must finish: hung readers took minutes (or never ended).
+HANG = 120
+
+
+def _facecast(*args: str, cwd) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "facecast", *args], capture_output=True,
+                          text=True, timeout=HANG, cwd=cwd)
+
+
+# ---------------------------------------------------------------------------- .fap header
+def test_a_header_of_blanks_is_refused_by_its_length(tmp_path):
+    """'2.1 x' + a megabyte of blanks + '25 2 9 9' made the header's regular expression
+    backtrack for ever; it is refused by its length, with the line."""
+    bad = tmp_path / "blanks.fap"
+    bad.write_bytes(b"2.1 x" + b" " * 1_000_000 + b"25 2 9 9\n")
+    with pytest.raises(FacecastError, match=rf"blanks.fap:1: .*at most {HEADER_LIMIT:,}"):
+        parse_fap(bad.read_bytes(), bad)
+    run = _facecast("info", str(bad), cwd=tmp_path)
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+
+
+def test_a_header_just_under_the_limit_still_reads():
+    name = "x" * (HEADER_LIMIT - 40)
+    text = f"2.1 {name}  25 1\n" + "0 0 1 " + "0 " * 65 + "\n0 300\n"
+    seq = parse_fap(text)
+    assert seq.name == name and seq.fps == 25 and seq.n_frames == 1
+
+
+def test_the_sniffer_reads_a_blank_filled_head_in_linear_time(tmp_path):
+    """The sniffer sees 8 KB: blanks between the fields still make a FAP header."""
+    head = b"2.1 x" + b" " * 8000 + b"25 2 9 9"
+    assert looks_like_fap(head)
+    assert looks_like_fap(b"2.1 my face 25 100\n")
+    assert not looks_like_fap(b"2.1 25 100\n")  # a header names its animation
+    assert not looks_like_fap(b" " * 8192)
+
+
+def test_a_file_with_carriage_returns_alone_reads_as_lines():
+    """Old Mac line ends (CR alone) made one long first line."""
+    text = "2.1 cr 25 1\r" + "0 0 1 " + "0 " * 65 + "\r0 300\r"
+    seq = parse_fap(text.encode())
+    assert seq.n_frames == 1 and seq.values[0, 2] == 300
+
+
+# ---------------------------------------------------------------------------- gBSD numbers
+@pytest.fixture(scope="module")
+def scalable(tmp_path_factory):
+    from facecast.codec.fap_text import write_fap
+    from tests.conftest import all_faps_sequence
+
+    folder = tmp_path_factory.mktemp("gbsd")
+    write_fap(all_faps_sequence(30), folder / "a.fap")
+    assert main(["encode", str(folder / "a.fap"), "--scalable", "-o", str(folder / "a.fba"),
+                 "--gbsd", str(folder / "a.gbsd.xml"), "-q"]) == 0
+    return folder
+
+
+@pytest.mark.parametrize("attr", ["length", "start"])
+def test_a_gbsd_number_of_5000_digits_is_an_error_not_a_traceback(scalable, tmp_path, attr):
+    text = (scalable / "a.gbsd.xml").read_text()
+    if f'{attr}="' not in text:
+        text = text.replace('length="', f'{attr}="0" length="', 1)
+    bad = tmp_path / "bad.gbsd.xml"
+    bad.write_text(re.sub(rf'{attr}="\d+"', f'{attr}="{"9" * 5000}"', text, count=1))
+    out = tmp_path / "out.fba"
+    run = _facecast("adapt", str(scalable / "a.fba"), "--gbsd", str(bad), "--context", "pda",
+                    "-o", str(out), cwd=tmp_path)
+    assert run.returncode == 2, run.stderr
+    assert "Traceback" not in run.stderr
+    assert re.search(rf"bad\.gbsd\.xml:\d+: .*{attr} has 5,000 digits", run.stderr)
+    assert len(run.stderr) < 1000  # the number is not echoed back
+    assert not out.exists()
