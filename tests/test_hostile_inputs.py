@@ -86,3 +86,41 @@ def test_a_gbsd_number_of_5000_digits_is_an_error_not_a_traceback(scalable, tmp_
     assert re.search(rf"bad\.gbsd\.xml:\d+: .*{attr} has 5,000 digits", run.stderr)
     assert len(run.stderr) < 1000  # the number is not echoed back
     assert not out.exists()
+
+
+# ---------------------------------------------------------------------------- numba's cache
+def test_a_user_who_can_write_neither_home_nor_package_still_runs(tmp_path):
+    """numba finds no cache locator (the package folder and the home not writable: here its
+    locators are limited to the one a NUMBA_CACHE_DIR would give, and none is given): the
+    commands still run, caching in this user's private folder of the temporary directory."""
+    import os
+
+    from facecast.codec.fap_text import write_fap
+    from tests.conftest import all_faps_sequence
+
+    write_fap(all_faps_sequence(5), tmp_path / "a.fap")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(NUMBA_CACHE_LOCATOR_CLASSES="UserProvidedCacheLocator", TMPDIR=str(tmp_path))
+    run = subprocess.run([sys.executable, "-m", "facecast", "info", str(tmp_path / "a.fap")],
+                         capture_output=True, text=True, timeout=600, cwd=tmp_path, env=env)
+    assert run.returncode == 0, run.stderr
+    assert "no locator available" not in run.stderr
+    folder = tmp_path / f"facecast-numba-{os.getuid()}"
+    assert folder.is_dir() and (folder.stat().st_mode & 0o777) == 0o700
+    assert any(folder.rglob("*.nbi"))  # numba's cache index: the kernels were cached there
+
+
+def test_a_cache_folder_others_can_write_is_never_used(tmp_path, monkeypatch):
+    import os
+    import tempfile
+
+    from facecast.jit import cache_folder
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    assert cache_folder() == str(tmp_path / f"facecast-numba-{os.getuid()}")
+    (tmp_path / f"facecast-numba-{os.getuid()}").chmod(0o777)  # a stranger could plant code
+    assert cache_folder() is None
+    (tmp_path / f"facecast-numba-{os.getuid()}").rmdir()
+    (tmp_path / "elsewhere").mkdir(mode=0o700)
+    (tmp_path / f"facecast-numba-{os.getuid()}").symlink_to(tmp_path / "elsewhere")
+    assert cache_folder() is None

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from facecast.jit import njit
 
 _MAX_INT_DIGITS = 15  # integers up to 15 digits are exact in float64
 

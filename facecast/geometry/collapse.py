@@ -33,10 +33,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from facecast.errors import FacecastError
 from facecast.geometry.quadrics import mesh_quadrics
+from facecast.jit import njit
 
 __all__ = ["LENGTH_WEIGHT", "Collapses", "collapse_mesh", "faces_at", "reference_normals",
            "representatives"]

@@ -15,8 +15,9 @@ too, so the result is the distance to the nearest triangle (slower: for the benc
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from scipy.spatial import cKDTree
+
+from facecast.jit import njit
 
 __all__ = ["CANDIDATES", "SAMPLES", "point_to_surface", "sample_surface", "surface_distance",
            "symmetric_distance"]

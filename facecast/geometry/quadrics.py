@@ -9,7 +9,8 @@ planes, each weighted by the area it stands for.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from facecast.jit import njit
 
 __all__ = ["border_quadrics", "edge_use", "face_quadrics", "mesh_quadrics", "plane_quadrics",
            "quadric_error"]

@@ -25,7 +25,8 @@ from __future__ import annotations
 import heapq
 
 import numpy as np
-from numba import njit
+
+from facecast.jit import njit
 
 __all__ = ["HIDDEN_WEIGHT", "LAYER_STEP", "MIN_OVERLAP_AREA", "MIN_REPAIR_AREA", "frame_layers",
            "overlap_edges", "painter_order"]

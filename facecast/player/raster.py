@@ -35,9 +35,9 @@ Design (documented choices):
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from facecast.errors import FacecastError
+from facecast.jit import njit
 
 SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS

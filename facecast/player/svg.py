@@ -67,9 +67,9 @@ from dataclasses import dataclass
 from xml.sax.saxutils import escape
 
 import numpy as np
-from numba import njit
 
 from facecast.errors import FacecastError
+from facecast.jit import njit
 from facecast.model.face_model import FaceModel
 from facecast.player.camera import Camera
 from facecast.player.size import DEFAULT_SIZE

@@ -32,10 +32,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from facecast.animation.engine import Deformer
 from facecast.errors import FacecastError
+from facecast.jit import njit
 from facecast.model.face_model import FaceModel
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import NUM_FAPS

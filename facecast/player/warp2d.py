@@ -35,10 +35,10 @@ from collections.abc import Iterator, Mapping
 import cv2
 import numpy as np
 import scipy.sparse as sp
-from numba import njit
 
 from facecast.animation.engine import N_COLUMNS, Deformer, selected_tables, table_column
 from facecast.errors import FacecastError
+from facecast.jit import njit
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import FAPS, NUM_FAPS, fap
 from facecast.player.face2d_model import Face2D

@@ -11,7 +11,8 @@ for models of up to 3,721 symbols.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from facecast.jit import njit
 
 TOP = 65535
 Q1 = 16384

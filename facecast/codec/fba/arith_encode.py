@@ -10,9 +10,9 @@ it; the counter restarts with every segment.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from facecast.codec.fba.arith import Q1, Q2, Q3, TOP, ZERO_RUN, count_symbol
+from facecast.jit import njit
 
 
 @njit(cache=True)

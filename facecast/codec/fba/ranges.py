@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from facecast.jit import njit
 from facecast.mpeg4.faps import GROUP_BOUNDS, I_RANGES, P_RANGES
 
 #: A range table's 5-bit v means a bound of v * 60 quantised units (value / QP).
