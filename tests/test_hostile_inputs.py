@@ -124,3 +124,76 @@ def test_a_cache_folder_others_can_write_is_never_used(tmp_path, monkeypatch):
     (tmp_path / "elsewhere").mkdir(mode=0o700)
     (tmp_path / f"facecast-numba-{os.getuid()}").symlink_to(tmp_path / "elsewhere")
     assert cache_folder() is None
+
+
+# ---------------------------------------------------------------------------- several outputs
+@pytest.fixture()
+def not_a_folder(tmp_path):
+    """A path that cannot be written: its folder is a file."""
+    blocker = tmp_path / "blocker"
+    blocker.write_text("a file, not a folder")
+    return blocker / "out"
+
+
+def _left(folder) -> list[str]:
+    return sorted(p.name for p in folder.rglob("*") if p.name.endswith(".tmp"))
+
+
+def test_encode_writes_its_outputs_all_or_none(scalable, tmp_path, not_a_folder):
+    ok = tmp_path / "ok.fba"
+    assert main(["encode", str(scalable / "a.fap"), "-o", str(ok), "--gbsd",
+                 f"{not_a_folder}.gbsd.xml"]) == 2
+    assert not ok.exists() and not _left(tmp_path)
+
+
+def test_adapt_writes_its_outputs_all_or_none(scalable, tmp_path, not_a_folder):
+    ok = tmp_path / "ok.fba"
+    ok.write_bytes(b"the old file")
+    assert main(["adapt", str(scalable / "a.fba"), "--gbsd", str(scalable / "a.gbsd.xml"),
+                 "--context", "pda", "-o", str(ok), "--gbsd-out",
+                 f"{not_a_folder}.gbsd.xml"]) == 2
+    assert ok.read_bytes() == b"the old file" and not _left(tmp_path)
+
+
+def test_svg_writes_its_outputs_all_or_none(scalable, tmp_path, not_a_folder):
+    from facecast.codec.face_xml import face_to_xml
+    from facecast.model.default_face import default_face
+
+    face = tmp_path / "face.xml"
+    data = face_to_xml(default_face(1000))
+    face.write_bytes(data if isinstance(data, bytes) else data.encode())
+    ok = tmp_path / "ok.svg"
+    assert main(["svg", str(scalable / "a.fap"), "--face", str(face), "-o", str(ok), "--raw",
+                 f"{not_a_folder}.svg", "--size", "64x64"]) == 2
+    assert not ok.exists() and not _left(tmp_path)
+
+
+def test_a_writer_killed_mid_write_leaves_nothing_the_next_writer_keeps(tmp_path):
+    """kill -9 while a temporary file is open: the next write of the same output removes the
+    dead writer's leftover (a live writer's is left alone)."""
+    import os
+    import signal
+
+    from facecast.fileio import temp_prefix, write_bytes_atomic
+
+    target = tmp_path / "out.fba"
+    child = subprocess.Popen([sys.executable, "-c", (
+        "import sys, time\n"
+        "from facecast.fileio import atomic_output\n"
+        f"with atomic_output({str(target)!r}, 'wb') as f:\n"
+        "    f.write(b'x' * 1000); f.flush(); print('writing', flush=True); time.sleep(600)\n")],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout.readline().strip() == "writing"
+        assert len(_left(tmp_path)) == 1
+        os.kill(child.pid, signal.SIGKILL)
+        child.wait(60)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    assert not target.exists() and len(_left(tmp_path)) == 1  # the leftover
+    mine = tmp_path / (temp_prefix(target) + "busy.tmp")  # a writer that is still running
+    mine.write_bytes(b"")
+    write_bytes_atomic(target, b"complete")
+    assert target.read_bytes() == b"complete"
+    assert _left(tmp_path) == [mine.name]

@@ -46,7 +46,7 @@ def _adapt(args: argparse.Namespace) -> int:
     from facecast.adaptation.context import read_context
     from facecast.adaptation.decision import aqos_from_xml
     from facecast.adaptation.engine import adapt, parse_fps, parse_loa, unconstrained_context
-    from facecast.fileio import write_bytes_atomic
+    from facecast.fileio import write_all_atomic
 
     fps = parse_fps(args.fps) if args.fps is not None else None
     if args.context is None and args.loa is None and args.fps is None:
@@ -70,9 +70,8 @@ def _adapt(args: argparse.Namespace) -> int:
         say(f"note: no {aqos_file.name} beside the stream: its AQoS was measured now")
     if args.explain and not args.json:
         say(*result.decision.explanation)
-    write_bytes_atomic(args.output, result.bitstream)
-    if args.gbsd_out:
-        write_bytes_atomic(args.gbsd_out, result.gbsd)
+    write_all_atomic({args.output: result.bitstream,
+                      **({args.gbsd_out: result.gbsd} if args.gbsd_out else {})})
     duration = float(result.aqos.attributes.get("duration", "0") or 0)
     rate = len(result.bitstream) * 8 / duration / 1000 if duration > 0 else 0.0
     chosen = ", ".join(f"{k} {v}" for k, v in result.summary().items())
@@ -114,7 +113,7 @@ def _adapt_face(args: argparse.Namespace) -> int:
     from facecast.adaptation.decision import aqos_from_xml
     from facecast.adaptation.joint import FACE_FPS, face_decide, trade_lines
     from facecast.adaptation.mesh import adapt_fdp, mesh_aqos
-    from facecast.fileio import write_bytes_atomic
+    from facecast.fileio import write_all_atomic
 
     for option in ("loa", "stylesheet"):
         if getattr(args, option) is not None:
@@ -158,9 +157,7 @@ def _adapt_face(args: argparse.Namespace) -> int:
                               gbsd_path=gbsd_path)
     if args.explain and not args.json:
         say(*trade_lines(joint))
-    write_bytes_atomic(args.output, cut)
-    if args.gbsd_out:
-        write_bytes_atomic(args.gbsd_out, cut_gbsd)
+    write_all_atomic({args.output: cut, **({args.gbsd_out: cut_gbsd} if args.gbsd_out else {})})
     chosen = ", ".join(f"{k} {v}" for k, v in joint.summary().items())
     say(f"wrote {args.output}  ({len(cut):,} of {len(data):,} bytes; {context.name}: {chosen}"
         f"{'' if joint.decision.feasible else '; no level met every limit'})")
@@ -187,7 +184,7 @@ def _adapt_item(args: argparse.Namespace) -> int:
     from facecast.adaptation.didl import DIDL_SUFFIX, item_to_xml, read_item
     from facecast.adaptation.engine import parse_fps, parse_loa, unconstrained_context
     from facecast.adaptation.joint import adapt_item, trade_lines
-    from facecast.fileio import write_bytes_atomic
+    from facecast.fileio import write_all_atomic
 
     for option in ("gbsd", "gbsd_out", "aqos", "stylesheet"):
         if getattr(args, option) is not None:
@@ -222,10 +219,10 @@ def _adapt_item(args: argparse.Namespace) -> int:
     if args.explain and not args.json:
         say(*trade_lines(result.joint))
     outdir.mkdir(parents=True, exist_ok=True)
-    write_bytes_atomic(outdir / names["face"], result.face)
-    write_bytes_atomic(outdir / names["animation"], result.animation)
-    write_bytes_atomic(outdir / names["animation_gbsd"], result.animation_gbsd)
-    write_bytes_atomic(outdir / item_name, item_to_xml(adapted))
+    write_all_atomic({outdir / names["face"]: result.face,
+                      outdir / names["animation"]: result.animation,
+                      outdir / names["animation_gbsd"]: result.animation_gbsd,
+                      outdir / item_name: item_to_xml(adapted)})
     chosen = ", ".join(f"{k} {v}" for k, v in result.summary().items())
     say(f"wrote {outdir / item_name}  ({context.name}: {chosen}"
         f"{'' if result.joint.decision.feasible else '; no choice met every limit'})",

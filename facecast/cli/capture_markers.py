@@ -29,7 +29,7 @@ def run_markers(args: argparse.Namespace) -> int:
     from facecast.capture.takes import take_names
     from facecast.codec.fap_text import format_fap
     from facecast.errors import FacecastError, OptionError
-    from facecast.fileio import write_text_atomic
+    from facecast.fileio import write_all_atomic
 
     say = output(args).say
     files = list(args.files)
@@ -68,8 +68,10 @@ def run_markers(args: argparse.Namespace) -> int:
                 step=lambda _: bar.update(1)))  # warnings: one line each
     from facecast.capture.marker_report import frame_log, summary_lines
 
+    files_out: dict = {}
+    said: list[str] = []
     for k, (got, out) in enumerate(zip(captures, outputs, strict=True)):
-        write_text_atomic(out, format_fap(got.sequence))
+        files_out[out] = format_fap(got.sequence)
         head = (f"wrote {out}  ({got.sequence.n_frames} frames at {got.sequence.fps:g} fps, "
                 f"{len(got.faps)} FAPs from {len(mapping.points)} face and "
                 f"{len(mapping.stab)} stabilisation markers)")
@@ -78,10 +80,12 @@ def run_markers(args: argparse.Namespace) -> int:
             lines[0] += " (the stillest stretch near the median pose)"
         if k > 0 and got.delta is not None:
             lines.append(f"FAPU and neutral: the master's ({files[0]})")
-        say(head, *("  " + line for line in lines))
+        said += [head, *("  " + line for line in lines)]
         if logs:
-            write_text_atomic(logs[k], frame_log(got))
-            say(f"wrote {logs[k]}  (one row a frame)")
+            files_out[logs[k]] = frame_log(got)
+            said.append(f"wrote {logs[k]}  (one row a frame)")
+    write_all_atomic(files_out)  # every take and its log, or none
+    say(*said)
     if args.points_out:
         from facecast.capture.points_out import write_neutral_face_points
 

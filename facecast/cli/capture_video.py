@@ -103,7 +103,7 @@ def run_video(args: argparse.Namespace) -> int:
     from facecast.capture.video.dots import read_dot_layout
     from facecast.capture.video.source import CaptureStopped, open_video, stop_on_interrupt
     from facecast.codec.fap_text import format_fap
-    from facecast.fileio import write_text_atomic
+    from facecast.fileio import write_all_atomic
 
     say = output(args).say
     if (args.file is None) == (args.camera is None):
@@ -167,13 +167,12 @@ def run_video(args: argparse.Namespace) -> int:
         from facecast.capture.report import report_html
 
         html = report_html(report)
-    write_text_atomic(args.output, text)
+    write_all_atomic({args.output: text, **({args.report: html} if report is not None else {})})
     say(f"wrote {args.output}  ({seq.n_frames} frames at {seq.fps:g} fps, {len(got.faps)} "
         f"FAPs, {got.mode}; FAPU from frame 0)",
         f"  tracking lost in {int(got.lost.sum())} frames (their FAPs absent); confidence "
         f"median {float(np.median(got.confidence)):.2f}", *("  " + line for line in checks))
     if report is not None:
-        write_text_atomic(args.report, html)
         say(f"wrote {args.report}")
     return 0
 

@@ -92,6 +92,21 @@ def input_source(name: str | os.PathLike) -> Source:
     return Source.file(name)
 
 
+def write_outputs(outputs: dict) -> None:
+    """Write a command's outputs all or none (``{name: bytes}``; one may be ``-``, standard
+    output, written once every file is in place)."""
+    from facecast.fileio import write_all_atomic
+
+    files = {k: v for k, v in outputs.items() if os.fspath(k) != STDIO}
+    piped = [v for k, v in outputs.items() if os.fspath(k) == STDIO]
+    if piped and sys.stdout.isatty():
+        raise FacecastError("-o -: standard output is a terminal; redirect it to a file or "
+                            "a pipe, or give -o a file name")
+    write_all_atomic(files)
+    for data in piped:
+        write_output(STDIO, data)
+
+
 def write_output(name: str | os.PathLike, data: bytes) -> None:
     """Write a command's output: to standard output (binary) for ``-``, else atomically to
     the file (a temporary file renamed into place)."""

@@ -14,7 +14,7 @@ from facecast.cli.common import (
     output,
     registry,
     shown,
-    write_output,
+    write_outputs,
 )
 from facecast.errors import FacecastError
 
@@ -66,16 +66,19 @@ def run(args: argparse.Namespace) -> int:
         from facecast.adaptation.decision import aqos_to_xml
 
         aqos = aqos_to_xml(compute_aqos(data, args.output))
-    write_output(args.output, data)
+    files = {args.output: data}
+    if gbsd is not None:
+        files[args.gbsd] = gbsd
+    if aqos is not None:
+        files[aqos_path_for(Path(args.output))] = aqos
+    write_outputs(files)  # all or none
     rate = len(data) * 8 / seq.duration / 1000 if seq.duration > 0 else 0.0
     out.say(f"wrote {shown(args.output)}  ({seq.n_frames} frames, {len(data)} bytes, "
             f"{rate:.2f} kbit/s{', scalable' if args.scalable else ''})")
     if gbsd is not None:
-        write_output(args.gbsd, gbsd)
         out.say(f"wrote {shown(args.gbsd)}  ({len(units)} units, {len(gbsd)} bytes)")
     if aqos is not None:
         aqos_path = aqos_path_for(Path(args.output))
-        write_output(aqos_path, aqos)
         out.say(f"wrote {aqos_path}  (AQoS: bitrate, cost and quality per LoA and frame rate)")
     return 0
 

@@ -29,14 +29,13 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from facecast.adaptation.client import fetch_item
     from facecast.cli.common import check_outputs, no_stdio
-    from facecast.fileio import write_bytes_atomic
+    from facecast.fileio import write_all_atomic
 
     no_stdio(args.face, option="--face")
     check_outputs([args.output, args.face], [])
     face, animation, decision = fetch_item(args.url, args.context, loa=args.loa, fps=fps,
                                            timeout=args.timeout)
-    write_bytes_atomic(args.face, face)
-    write_bytes_atomic(args.output, animation)
+    write_all_atomic({args.face: face, args.output: animation})
     say(f"wrote {args.face}  ({len(face):,} bytes: the face at mesh level "
         f"{decision.get('mesh_level', '?')}, {decision.get('triangles', '?')} triangles)",
         f"wrote {args.output}  ({len(animation):,} bytes; {decision_text(decision)})")

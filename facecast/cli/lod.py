@@ -17,6 +17,7 @@ from facecast.cli.common import (
     registry,
     shown,
     write_output,
+    write_outputs,
 )
 from facecast.errors import FacecastError, OptionError
 
@@ -67,10 +68,8 @@ def _build(args: argparse.Namespace, source, say) -> int:
     data, units = write_fdp(scalable)
     gbsd = fdp_gbsd(units, target.name) if args.gbsd else None
     aqos = aqos_to_xml(mesh_aqos(data, args.output))
-    write_output(args.output, data)  # every output is ready: nothing half-written on error
-    if gbsd is not None:
-        write_output(args.gbsd, gbsd)
-    write_output(aqos_path, aqos)
+    write_outputs({args.output: data, **({args.gbsd: gbsd} if gbsd is not None else {}),
+                   aqos_path: aqos})  # all or none
     levels = ", ".join(f"{scalable.n_triangles(k):,}" for k in range(scalable.n_levels))
     say(f"wrote {args.output}  ({len(data):,} bytes, {scalable.n_levels} levels: {levels} "
         "triangles)")

@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     say = output(args).say  # progress lines: none with --quiet
     no_stdio(args.output)
     no_stdio(getattr(args, "raw", None), option="--raw")
-    from facecast.fileio import write_text_atomic
+    from facecast.fileio import write_all_atomic, write_text_atomic
     from facecast.player.svg import animated_svg, gouraud_svg
 
     size = parse_size(args.size, "--size")
@@ -60,9 +60,8 @@ def run(args: argparse.Namespace) -> int:
             f"{size[0]}x{size[1]}, {len(text.encode()) / 1000:,.1f} KB)")
         return 0
     result = animated_svg(face, seq, size, view=args.view, raw=True)
-    write_text_atomic(args.output, result.text)
-    if args.raw:
-        write_text_atomic(args.raw, result.raw_text)
+    write_all_atomic({args.output: result.text,
+                      **({args.raw: result.raw_text} if args.raw else {})})
     say(f"wrote {args.output}  ({size[0]}x{size[1]}, optimised)")
     if args.raw:
         say(f"wrote {args.raw}  (raw)")
