@@ -41,7 +41,8 @@ Endpoints (every error is JSON ``{"error": message}``, never a traceback)
     ``GET|POST /items/{name}/face?...``  a Digital Item's face at the decision's mesh level.
     Status codes: 404 unknown item (or a name that cannot be one); 400 a bad query, context,
     loa, fps, UED, AQoS or gBSD, or a gBSD that does not describe its stream (any
-    FacecastError); 413 a body over ``max_body``; 415 a POST body that is not XML; 503 a
+    FacecastError, or a body the client stopped sending); 408 a body that did not arrive
+    within ``timeout``; 413 a body over ``max_body``; 415 a POST body that is not XML; 503 a
     request that took longer than ``timeout`` (or too many adaptations queued); 500 anything
     else (logged, generic message).
 
@@ -176,11 +177,44 @@ class _HTTPProblem(Exception):
         self.message = message
 
 
+#: The longest error message a client is sent (a hostile value is never echoed whole).
+MAX_ERROR = 400
+
+
 def _json_error(status: int, message: str, headers: Mapping[str, str] | None = None
                 ) -> web.Response:
     web = require("aiohttp.web")
 
+    if len(message) > MAX_ERROR:
+        message = message[:MAX_ERROR - 3] + "..."
     return web.json_response({"error": message}, status=status, headers=headers)
+
+
+class _ClientGone(Exception):
+    """The client closed its connection before its request arrived whole."""
+
+
+class BadRequestLogFilter(logging.Filter):
+    """One line, no traceback, for the malformed requests aiohttp's server logs (a request
+    line or header that is not HTTP, too long, ...): they are the client's error, not ours."""
+
+    def filter(self, record: logging.LogRecord) -> bool:  # noqa: D102
+        from aiohttp.http_exceptions import HttpProcessingError
+
+        exc = record.exc_info[1] if record.exc_info else None
+        if isinstance(exc, HttpProcessingError):
+            first = (exc.message or type(exc).__name__).strip().splitlines()[0][:120]
+            record.msg, record.args = "bad request refused (%s %s): %s", (
+                exc.code, type(exc).__name__, first)
+            record.exc_info, record.exc_text = None, None
+            record.levelno, record.levelname = logging.INFO, "INFO"
+        return True
+
+
+def _quiet_bad_requests() -> None:
+    server_log = logging.getLogger("aiohttp.server")
+    if not any(isinstance(f, BadRequestLogFilter) for f in server_log.filters):
+        server_log.addFilter(BadRequestLogFilter())
 
 
 def _describe(exc: FacecastError) -> str:
@@ -705,6 +739,10 @@ async def _errors(request: web.Request, handler) -> web.StreamResponse:
         return await handler(request)
     except _HTTPProblem as exc:
         return _json_error(exc.status, exc.message)
+    except _ClientGone:
+        log.info("%s %s: the client left before its request arrived whole", request.method,
+                 request.path[:300])
+        return _json_error(400, "the request ended before its body arrived whole")
     except web.HTTPRequestEntityTooLarge:
         return _json_error(413, f"the request body is larger than {_state(request).max_body} "
                            "bytes")
@@ -793,6 +831,7 @@ def interface(max_body: int, timeout: float) -> dict:
             "400": "a bad query, context, loa, fps, UED, AQoS or gBSD",
             "404": "no such item (or a name that cannot be one)",
             "405": "a method the route does not take (the Allow header lists those it takes)",
+            "408": f"a body that did not arrive within {timeout:g} s",
             "413": f"a body over {max_body} bytes",
             "415": "a POST body that is not XML",
             "503": f"an answer that took longer than {timeout:g} s, or too many queued",
@@ -823,7 +862,13 @@ async def _adaptation_request(request: web.Request) -> _Request:
         length = request.content_length
         if length is not None and length > state.max_body:
             raise _HTTPProblem(413, f"the request body is larger than {state.max_body} bytes")
-        body = await request.read()
+        try:  # the body arrives within the request's time limit, or not at all
+            body = await asyncio.wait_for(request.read(), state.timeout)
+        except TimeoutError:
+            raise _HTTPProblem(408, f"the request body did not arrive within "
+                               f"{state.timeout:g} s") from None
+        except ConnectionError:
+            raise _ClientGone() from None
         if len(body) > state.max_body:
             raise _HTTPProblem(413, f"the request body is larger than {state.max_body} bytes")
         if not body.strip():
@@ -903,6 +948,7 @@ def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
         raise FacecastError(f"workers must be 1 or more, not {workers!r}")
     state = _State(ContentRoot(root), max_body=max_body, timeout=float(timeout),
                    cache_items=cache_items, workers=workers)
+    _quiet_bad_requests()
     # compile the packaged stylesheets here, in the caller's (normally the main) thread
     for stylesheet in sorted(set(engine.STYLESHEETS.values())):
         transform.package_stylesheet(stylesheet)
