@@ -23,7 +23,7 @@ TIMEOUT = 2.0
 
 
 @pytest.fixture(scope="module")
-def port(tmp_path_factory):
+def served(tmp_path_factory):
     from facecast.cli import main
     from facecast.codec.fap_text import write_fap
     from tests.conftest import all_faps_sequence
@@ -45,10 +45,15 @@ def port(tmp_path_factory):
         return runner
 
     runner = asyncio.run_coroutine_threadsafe(start(), loop).result(60)
-    yield runner.addresses[0][1]
+    yield runner.addresses[0][1], root
     asyncio.run_coroutine_threadsafe(runner.cleanup(), loop).result(60)
     loop.call_soon_threadsafe(loop.stop)
     thread.join(60)
+
+
+@pytest.fixture(scope="module")
+def port(served):
+    return served[0]
 
 
 def _exchange(port: int, data: bytes, *, pause: float = 0.0, close: bool = False,
@@ -143,3 +148,46 @@ def test_a_hostile_value_is_not_echoed_whole(port):
     assert info.value.code == 400
     message = json.loads(info.value.read())["error"]
     assert len(message) <= server_mod.MAX_ERROR
+
+
+def test_a_file_swapped_for_a_symlink_after_the_check_is_not_followed(served, tmp_path,
+                                                                     monkeypatch):
+    """The race the O_NOFOLLOW re-check closes: between the server's check of an item file
+    (a regular file inside the root) and its open, the file becomes a symlink to a stream
+    outside the root. The open must not follow it."""
+    import os
+    import shutil
+    import urllib.error
+    import urllib.request
+
+    from facecast.cli import main
+    from facecast.codec.fap_text import write_fap
+    from tests.conftest import all_faps_sequence
+
+    port, root = served
+    shutil.copy(root / "a.fba", root / "race.fba")
+    shutil.copy(root / "a.gbsd.xml", root / "race.gbsd.xml")
+    # outside the root: another valid stream (the same layout, other values), with its gBSD
+    write_fap(all_faps_sequence(30, seed=99), tmp_path / "secret.fap")
+    assert main(["encode", str(tmp_path / "secret.fap"), "--scalable", "-o",
+                 str(tmp_path / "secret.fba"), "--gbsd", str(tmp_path / "secret.gbsd.xml"),
+                 "-q"]) == 0
+    secret = (tmp_path / "secret.fba").read_bytes()
+    target = str((root / "race.fba").resolve())
+    real_open = os.open
+    swapped = []
+
+    def racing_open(path, flags, *args, **kw):
+        if os.fspath(path) == target and not swapped:
+            os.unlink(target)
+            os.symlink(tmp_path / "secret.fba", target)
+            swapped.append(True)
+        return real_open(path, flags, *args, **kw)
+
+    monkeypatch.setattr(os, "open", racing_open)
+    with pytest.raises(urllib.error.HTTPError) as info:  # never an answer from the secret
+        urllib.request.urlopen(f"http://127.0.0.1:{port}/items/race?context=pc&fps=full",
+                               timeout=60)
+    assert swapped, "the server never opened the item file"
+    assert info.value.code == 404, info.value.read()  # the item is gone, as it now is
+    assert secret  # (the stream a followed link would have served)
