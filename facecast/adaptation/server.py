@@ -177,6 +177,8 @@ class _HTTPProblem(Exception):
         self.message = message
 
 
+#: Seconds an idle keep-alive connection stays open (as common reverse proxies do).
+KEEPALIVE = 75.0
 #: The longest error message a client is sent (a hostile value is never echoed whole).
 MAX_ERROR = 400
 
@@ -995,7 +997,8 @@ async def _serve(app: web.Application, host: str, port: int,
                  on_ready: Callable[[str], None] | None) -> None:
     web = require("aiohttp.web")
 
-    runner = web.AppRunner(app, handle_signals=False)
+    # an idle keep-alive connection is closed after KEEPALIVE s (aiohttp's default is an hour)
+    runner = web.AppRunner(app, handle_signals=False, keepalive_timeout=KEEPALIVE)
     await runner.setup()
     try:
         site = web.TCPSite(runner, host, port)
