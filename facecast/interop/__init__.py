@@ -1,0 +1,1 @@
+"""Bridges to the face tools people use today: blendshapes, glTF."""
