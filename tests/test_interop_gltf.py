@@ -269,7 +269,7 @@ def test_trimesh_reads_both(morph, baked, face):
         assert np.allclose(skin.vertices, face.meshes["skin"].vertices, atol=1e-6)
 
 
-def test_pygltflib_reads_both(morph, face, demo, tmp_path):
+def test_pygltflib_reads_both(morph, face, demo):
     pygltflib = pytest.importorskip("pygltflib", reason="pygltflib (the test extra) reads "
                                     "the .glb back")
     short = export_gltf(demo[50:70], face, "baked")  # pygltflib is slow on many accessors
@@ -278,10 +278,7 @@ def test_pygltflib_reads_both(morph, face, demo, tmp_path):
         assert len(gltf.meshes) == len(face.meshes)
         assert gltf.animations and gltf.animations[0].channels
         assert len(gltf.binary_blob()) == gltf.buffers[0].byteLength
-        path = tmp_path / f"{name}.glb"
-        path.write_bytes(data)
-        again = pygltflib.GLTF2().load(str(path))
-        assert again.asset.version == "2.0"
+        assert gltf.asset.version == "2.0", name
 
 
 def validator_path() -> Path | None:
@@ -379,3 +376,47 @@ def test_bad_requests_are_refused(face, demo):
         export_gltf(demo[:0], face)
     with pytest.raises(FacecastError, match="animation tables"):
         export_gltf(demo, default_face(500))
+
+
+# ------------------------------------------------------------------ the command
+@pytest.fixture(scope="module")
+def files(face, demo, tmp_path_factory) -> dict[str, Path]:
+    from facecast.codec.face_xml import face_to_xml
+    from facecast.codec.fap_text import format_fap
+
+    where = tmp_path_factory.mktemp("gltf")
+    (where / "face.xml").write_bytes(face_to_xml(face))
+    (where / "demo.fap").write_text(format_fap(demo[40:60]))
+    return {"face": where / "face.xml", "anim": where / "demo.fap", "dir": where}
+
+
+def test_command_writes_what_the_library_gives(files, face, demo, capsys):
+    from facecast.cli import main
+
+    out = files["dir"] / "out.glb"
+    assert main(["gltf", str(files["anim"]), "--face", str(files["face"]), "-o", str(out),
+                 "--mode", "baked"]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    doc, binary = read_glb(out.read_bytes())
+    expected = engine_positions(face, demo, [40 + 17])
+    got = evaluate(doc, binary, 17)
+    for name, p in got.items():
+        assert np.abs(p - expected[0][name]).max() < 1e-4 * size_of(face)
+
+
+def test_command_refuses_bad_input_in_one_line(files, capsys):
+    from facecast.cli import main
+
+    bad = files["dir"] / "bad.fap"
+    bad.write_text("2.1 demo 25 5\n1 0 0\n")  # a FAP header, then a truncated mask line
+    out = files["dir"] / "never.glb"
+    assert main(["gltf", str(bad), "--face", str(files["face"]), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(bad) in err[0] and err[0].startswith("facecast: error:")
+    assert not out.exists()
+    assert main(["gltf", str(files["anim"]), "--face", str(files["anim"]), "-o",
+                 str(out)]) == 2
+    assert "face definition" in capsys.readouterr().err
+    assert main(["gltf", str(files["anim"]), "-o", str(out), "--level", "1"]) == 2
+    assert "--level" in capsys.readouterr().err
+    assert not out.exists()

@@ -27,7 +27,7 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 #: The command modules, in the order ``facecast --help`` lists them.
 COMMANDS: tuple[str, ...] = ("info", "encode", "adapt", "package", "decode", "fat", "lod",
                              "pose", "demo",
-                             "render", "play", "face2d", "svg", "serve", "fetch", "capture",
+                             "render", "play", "face2d", "svg", "gltf", "serve", "fetch", "capture",
                              "say", "lipsync", "gaze", "mix", "express", "profiles")
 
 #: The exit code after the reader of standard output went away (128 + SIGPIPE, as a shell
