@@ -1,0 +1,297 @@
+"""ARKit's 52 blendshapes and the FAPs: names, the mapping table (data/arkit_faps.csv), weights
+to FAPs by evaluation, FAPs to weights by bounded least squares, head and eye rotations."""
+
+from __future__ import annotations
+
+import csv
+import re
+from dataclasses import dataclass
+from functools import cache
+from importlib import resources
+
+import numpy as np
+
+from facecast.errors import FacecastError
+from facecast.mpeg4.faps import GROUP_OF, NUM_FAPS
+from facecast.mpeg4.fapu import AU_RADIANS
+
+__all__ = ["ARKIT_NAMES", "EYE_FAPS", "HEAD_FAPS", "MEDIAPIPE_NAMES", "ROTATION_FAPS",
+           "ROTATION_NAMES", "RoundTrip", "blendshape_matrix", "canonical_name",
+           "derivations", "faps_from_rotations", "faps_from_weights", "interop_table",
+           "mapped_faps", "round_trip", "rotations_from_faps", "weights_from_faps"]
+
+
+@cache
+def interop_table(name: str) -> tuple[dict[str, str], ...]:
+    """Rows of the packaged table ``facecast/interop/data/<name>.csv`` (``#`` lines are
+    comments)."""
+    text = resources.files("facecast.interop").joinpath("data", f"{name}.csv").read_text(
+        "utf-8")
+    return tuple(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))
+
+
+def _names() -> tuple[str, ...]:
+    rows = interop_table("arkit_faps")
+    if [int(r["index"]) for r in rows] != list(range(52)):
+        raise FacecastError("facecast/interop/data/arkit_faps.csv must list shapes 0..51")
+    return tuple(r["arkit"].strip() for r in rows)
+
+
+#: The 52 ARKit blendshape names (camelCase), in the order of Apple's documentation.
+ARKIT_NAMES: tuple[str, ...] = _names()
+#: MediaPipe Face Landmarker's 52 categories: index 0 ``_neutral``, then the ARKit names but
+#: tongueOut in ASCII order (face_blendshapes_graph.cc).
+MEDIAPIPE_NAMES: tuple[str, ...] = ("_neutral",) + tuple(
+    sorted(n for n in ARKIT_NAMES if n != "tongueOut"))
+#: The 9 rotations of a Live Link Face frame (radians), in its column order.
+ROTATION_NAMES: tuple[str, ...] = ("HeadYaw", "HeadPitch", "HeadRoll", "LeftEyeYaw",
+                                   "LeftEyePitch", "LeftEyeRoll", "RightEyeYaw",
+                                   "RightEyePitch", "RightEyeRoll")
+#: The FAP each rotation drives (0: none, eye roll has no FAP), signs equal (see
+#: docs/interop.md: yaw toward the face's left, pitch down and roll toward the face's right
+#: are positive in both).
+ROTATION_FAPS: tuple[int, ...] = (49, 48, 50, 23, 25, 0, 24, 26, 0)
+HEAD_FAPS: tuple[int, ...] = (48, 49, 50)
+EYE_FAPS: tuple[int, ...] = (23, 24, 25, 26)
+
+_KEY = re.compile(r"[^0-9a-z]")
+#: Raw spellings seen for the sides: ``eyeBlink_L``, ``eyeBlink_R`` (ARKit's raw strings).
+_SIDE_SUFFIX = re.compile(r"_([lr])$", re.IGNORECASE)
+
+
+def _key(name: str) -> str:
+    return _KEY.sub("", name.lower())
+
+
+@cache
+def _by_key() -> dict[str, str]:
+    return {_key(n): n for n in ARKIT_NAMES}
+
+
+def canonical_name(name: str) -> str | None:
+    """The ARKit name of a blendshape spelled as ARKit (camelCase), Live Link Face (PascalCase),
+    MediaPipe, in any case or as ``eyeBlink_L``; None for an unknown name or ``_neutral``."""
+    text = str(name).strip()
+    side = _SIDE_SUFFIX.search(text)
+    if side:
+        text = text[:side.start()] + ("Left" if side.group(1).lower() == "l" else "Right")
+    return _by_key().get(_key(text))
+
+
+def _parse_faps(text: str, where: str) -> dict[int, float]:
+    out: dict[int, float] = {}
+    for item in text.split():
+        number, sep, value = item.partition(":")
+        try:
+            fap, amount = int(number), float(value)
+        except ValueError:
+            raise FacecastError(f"{where}: {item!r} is not FAP:value") from None
+        if not sep or not 3 <= fap <= NUM_FAPS or fap in out:
+            raise FacecastError(f"{where}: {item!r} names no FAP 3..68 once")
+        out[fap] = amount
+    return out
+
+
+@cache
+def _matrix() -> np.ndarray:
+    m = np.zeros((len(ARKIT_NAMES), NUM_FAPS))
+    for i, row in enumerate(interop_table("arkit_faps")):
+        for fap, value in _parse_faps(row["faps"], f"arkit_faps.csv shape {i}").items():
+            m[i, fap - 1] = value
+    m.flags.writeable = False
+    return m
+
+
+def blendshape_matrix() -> np.ndarray:
+    """The mapping table: 52 x 68, row i = FAP values (FAPU) of ARKit shape i at weight 1."""
+    return _matrix().copy()
+
+
+def derivations() -> dict[str, str]:
+    """How each row of the table was derived, by ARKit name."""
+    return {r["arkit"]: r["derivation"] for r in interop_table("arkit_faps")}
+
+
+def mapped_faps() -> np.ndarray:
+    """Numbers of the FAPs some shape moves."""
+    return np.flatnonzero(np.any(_matrix() != 0, axis=0)) + 1
+
+
+def _weights_2d(weights: np.ndarray) -> np.ndarray:
+    w = np.asarray(weights, dtype=np.float64)
+    if w.ndim == 1:
+        w = w[None, :]
+    if w.ndim != 2 or w.shape[1] != len(ARKIT_NAMES):
+        raise FacecastError(f"blendshape weights must be (frames, 52), not {w.shape}")
+    if not np.all(np.isfinite(w)):
+        raise FacecastError("blendshape weights must be finite")
+    return w
+
+
+def faps_from_weights(weights: np.ndarray, rotations: np.ndarray | None = None) -> np.ndarray:
+    """FAP values (frames x 68, FAPU) of blendshape weights (frames x 52, ARKit order).
+
+    Without ``rotations`` the eyeLook shapes turn the eyeballs (FAP 23-26) and the head
+    stays still. With ``rotations`` (frames x 9 radians, ``ROTATION_NAMES`` order) the
+    head FAPs 48-50 and eyeball FAPs 23-26 come from them instead (see
+    ``faps_from_rotations``)."""
+    w = _weights_2d(weights)
+    faps = w @ _matrix()
+    if rotations is not None:
+        rot = faps_from_rotations(rotations)
+        if len(rot) != len(faps):
+            raise FacecastError(f"rotations have {len(rot)} frames, weights {len(faps)}")
+        columns = [f - 1 for f in (*HEAD_FAPS, *EYE_FAPS)]
+        faps[:, columns] = rot[:, columns]
+    return faps
+
+
+def faps_from_rotations(rotations: np.ndarray) -> np.ndarray:
+    """FAP values (frames x 68, only FAP 23-26 and 48-50 non-zero) of Live Link rotations
+    (frames x 9, radians, ``ROTATION_NAMES`` order; eye roll has no FAP and is dropped)."""
+    rot = np.asarray(rotations, dtype=np.float64)
+    if rot.ndim == 1:
+        rot = rot[None, :]
+    if rot.ndim != 2 or rot.shape[1] != len(ROTATION_NAMES):
+        raise FacecastError(f"rotations must be (frames, 9), not {rot.shape}")
+    if not np.all(np.isfinite(rot)):
+        raise FacecastError("rotations must be finite")
+    out = np.zeros((len(rot), NUM_FAPS))
+    for k, fap in enumerate(ROTATION_FAPS):
+        if fap:
+            out[:, fap - 1] = rot[:, k] / AU_RADIANS
+    return out
+
+
+def rotations_from_faps(faps: np.ndarray) -> np.ndarray:
+    """Live Link rotations (frames x 9, radians) of FAP values (frames x 68): the inverse of
+    ``faps_from_rotations`` (eye roll 0)."""
+    f = np.asarray(faps, dtype=np.float64).reshape(-1, NUM_FAPS)
+    out = np.zeros((len(f), len(ROTATION_NAMES)))
+    for k, fap in enumerate(ROTATION_FAPS):
+        if fap:
+            out[:, k] = f[:, fap - 1] * AU_RADIANS
+    return out
+
+
+# ------------------------------------------------------------------ FAPs -> weights
+#: Damping of the least squares (relative to a shape's unit-scaled norm): where shapes cancel
+#: (mouthLeft + mouthRight, eyeWide + eyeBlink) it picks the smaller weights.
+DAMPING = 1e-4
+_SWEEPS = 100
+_TOLERANCE = 1e-9
+_CHUNK = 2048
+
+
+@cache
+def _scales() -> np.ndarray:
+    """Per FAP: the largest |value| any shape gives it (1 where none does)."""
+    s = np.abs(_matrix()).max(axis=0)
+    s[s == 0] = 1.0
+    return s
+
+
+def _objective(q: np.ndarray, c: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return 0.5 * np.einsum("ij,ij->i", x, x @ q) - np.einsum("ij,ij->i", c, x)
+
+
+def _solve_box(q: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """min 0.5 x'Qx - c'x over 0 <= x <= 1 for every row of c at once (projected Newton
+    steps on the free variables, with a halving line search; Q positive definite)."""
+    n, k = c.shape
+    eye = np.eye(k)
+    x = np.clip(np.linalg.solve(q, c.T).T, 0.0, 1.0)
+    todo = np.arange(n)
+    for _ in range(_SWEEPS):
+        xs, cs = x[todo], c[todo]
+        g = xs @ q - cs
+        bound = ((xs <= 0.0) & (g > 0)) | ((xs >= 1.0) & (g < 0))
+        free = ~bound
+        moving = np.abs(np.where(free, g, 0.0)).max(axis=1) > _TOLERANCE
+        if not moving.any():
+            break
+        todo, xs, cs, g, free = todo[moving], xs[moving], cs[moving], g[moving], free[moving]
+        both = free[:, :, None] & free[:, None, :]
+        system = np.where(both, q[None], eye[None])
+        d = np.linalg.solve(system, np.where(free, -g, 0.0)[:, :, None])[:, :, 0]
+        start = _objective(q, cs, xs)
+        alpha = np.ones(len(todo))
+        done = np.zeros(len(todo), bool)
+        new = xs.copy()
+        for _ in range(30):
+            trial = np.clip(xs + alpha[:, None] * d, 0.0, 1.0)
+            ok = ~done & (_objective(q, cs, trial) <= start)
+            new[ok] = trial[ok]
+            done |= ok
+            if done.all():
+                break
+            alpha = np.where(done, alpha, alpha * 0.5)
+        x[todo] = new
+        if not done.any():
+            break
+    return x
+
+
+def weights_from_faps(faps: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """Blendshape weights in [0, 1] (frames x 52) that best give FAP values (frames x 68).
+
+    Bounded non-negative least squares per frame over the FAPs the table maps and the frame
+    has (``mask``, frames x 68 booleans, default all), each FAP scaled by its largest value
+    in the table, lightly damped (``DAMPING``). The head FAPs 48-50 are not shapes: see
+    ``rotations_from_faps``."""
+    f = np.asarray(faps, dtype=np.float64)
+    if f.ndim == 1:
+        f = f[None, :]
+    if f.ndim != 2 or f.shape[1] != NUM_FAPS:
+        raise FacecastError(f"FAP values must be (frames, 68), not {f.shape}")
+    if not np.all(np.isfinite(f)):
+        raise FacecastError("FAP values must be finite")
+    m = (np.ones(f.shape, bool) if mask is None
+         else np.broadcast_to(np.asarray(mask, bool), f.shape))
+    a = _matrix() / _scales()  # 52 x 68, unit-scaled
+    b = f / _scales()
+    out = np.zeros((len(f), len(ARKIT_NAMES)))
+    used = np.any(_matrix() != 0, axis=0)
+    keys, inverse = np.unique(m & used, axis=0, return_inverse=True)
+    for k, key in enumerate(keys):
+        rows = np.flatnonzero(inverse.ravel() == k)
+        ak = a[:, key]
+        q = ak @ ak.T + DAMPING * np.eye(len(ARKIT_NAMES))
+        c = b[np.ix_(rows, np.flatnonzero(key))] @ ak.T
+        for lo in range(0, len(rows), _CHUNK):
+            out[rows[lo:lo + _CHUNK]] = _solve_box(q, c[lo:lo + _CHUNK])
+    return out
+
+
+@dataclass(frozen=True)
+class RoundTrip:
+    """FAPs through blendshapes and back: the weights, the FAPs they give, and per FAP group
+    the RMS residual (FAPU) over the frames and FAPs present, and the RMS of the input."""
+
+    weights: np.ndarray
+    faps: np.ndarray
+    residual_by_group: dict[int, float]
+    input_by_group: dict[int, float]
+
+
+def round_trip(faps: np.ndarray, mask: np.ndarray | None = None) -> RoundTrip:
+    """FAP -> weights -> FAP, with the residual per FAP group (facecast.mpeg4 groups 2-10;
+    the head rotations of group 7 travel as rotations and come back exactly)."""
+    f = np.asarray(faps, dtype=np.float64).reshape(-1, NUM_FAPS)
+    m = np.ones(f.shape, bool) if mask is None else np.broadcast_to(np.asarray(mask, bool),
+                                                                    f.shape)
+    weights = weights_from_faps(f, m)
+    back = weights @ _matrix()
+    head = [x - 1 for x in HEAD_FAPS]
+    back[:, head] = f[:, head]
+    residual: dict[int, float] = {}
+    size: dict[int, float] = {}
+    for group in range(2, 11):
+        cols = np.flatnonzero(GROUP_OF == group)
+        sel = m[:, cols]
+        if not sel.any():
+            continue
+        diff = (back[:, cols] - f[:, cols])[sel]
+        residual[group] = float(np.sqrt(np.mean(diff ** 2)))
+        size[group] = float(np.sqrt(np.mean(f[:, cols][sel] ** 2)))
+    return RoundTrip(weights, np.where(m, back, 0.0), residual, size)
