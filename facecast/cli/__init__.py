@@ -28,7 +28,8 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 COMMANDS: tuple[str, ...] = ("info", "encode", "adapt", "package", "decode", "fat", "lod",
                              "pose", "demo",
                              "render", "play", "face2d", "svg", "serve", "fetch", "capture",
-                             "say", "lipsync", "gaze", "mix", "express", "profiles")
+                             "say", "lipsync", "gaze", "mix", "express", "profiles", "import",
+                             "export")
 
 #: The exit code after the reader of standard output went away (128 + SIGPIPE, as a shell
 #: reports a program that a closed pipe stopped).
@@ -43,7 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"facecast {facecast.__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
     for name in COMMANDS:
-        importlib.import_module(f"{__name__}.{name}").register(sub)
+        module = "import_" if name == "import" else name  # import is a Python keyword
+        importlib.import_module(f"{__name__}.{module}").register(sub)
     return parser
 
 

@@ -11,14 +11,17 @@ from importlib import resources
 
 import numpy as np
 
-from facecast.errors import FacecastError
+from facecast.errors import FacecastError, FileLocatedError
+from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import GROUP_OF, NUM_FAPS
 from facecast.mpeg4.fapu import AU_RADIANS
 
-__all__ = ["ARKIT_NAMES", "EYE_FAPS", "HEAD_FAPS", "MEDIAPIPE_NAMES", "ROTATION_FAPS",
-           "ROTATION_NAMES", "RoundTrip", "blendshape_matrix", "canonical_name",
-           "derivations", "faps_from_rotations", "faps_from_weights", "interop_table",
-           "mapped_faps", "round_trip", "rotations_from_faps", "weights_from_faps"]
+__all__ = ["ARKIT_NAMES", "COMMON_RATES", "EYE_FAPS", "HEAD_FAPS", "MEDIAPIPE_NAMES",
+           "ROTATION_FAPS", "ROTATION_NAMES", "InteropFormatError", "RoundTrip", "Take",
+           "blendshape_matrix", "canonical_name", "derivations", "faps_from_rotations",
+           "faps_from_weights", "format_arkit_json", "frame_rate", "frames_at",
+           "interop_table", "mapped_faps", "round_trip", "rotations_from_faps",
+           "take_from_sequence", "weights_from_faps"]
 
 
 @cache
@@ -274,16 +277,21 @@ class RoundTrip:
     input_by_group: dict[int, float]
 
 
-def round_trip(faps: np.ndarray, mask: np.ndarray | None = None) -> RoundTrip:
-    """FAP -> weights -> FAP, with the residual per FAP group (facecast.mpeg4 groups 2-10;
-    the head rotations of group 7 travel as rotations and come back exactly)."""
+def round_trip(faps: np.ndarray, mask: np.ndarray | None = None,
+               rotations: bool = True) -> RoundTrip:
+    """FAP -> weights -> FAP, with the residual per FAP group (facecast.mpeg4 groups 2-10).
+
+    With ``rotations`` (as Live Link Face carries them) the head FAPs 48-50 and the eyeball
+    FAPs 23-26 travel as rotations and come back exactly; without, the eyeballs come back
+    from the eyeLook shapes and the head not at all."""
     f = np.asarray(faps, dtype=np.float64).reshape(-1, NUM_FAPS)
     m = np.ones(f.shape, bool) if mask is None else np.broadcast_to(np.asarray(mask, bool),
                                                                     f.shape)
     weights = weights_from_faps(f, m)
     back = weights @ _matrix()
-    head = [x - 1 for x in HEAD_FAPS]
-    back[:, head] = f[:, head]
+    if rotations:
+        carried = [x - 1 for x in (*HEAD_FAPS, *EYE_FAPS)]
+        back[:, carried] = f[:, carried]
     residual: dict[int, float] = {}
     size: dict[int, float] = {}
     for group in range(2, 11):
@@ -295,3 +303,87 @@ def round_trip(faps: np.ndarray, mask: np.ndarray | None = None) -> RoundTrip:
         residual[group] = float(np.sqrt(np.mean(diff ** 2)))
         size[group] = float(np.sqrt(np.mean(f[:, cols][sel] ** 2)))
     return RoundTrip(weights, np.where(m, back, 0.0), residual, size)
+
+
+# ------------------------------------------------------------------ takes
+class InteropFormatError(FileLocatedError):
+    """A malformed file of another tool (Live Link Face, MediaPipe, OpenFace), located by
+    file, line and, in the message, row and column."""
+
+
+@dataclass(frozen=True)
+class Take:
+    """Blendshape frames as a tool recorded them: weights (frames x 52, ARKit order), the
+    Live Link rotations (frames x 9 radians) or None, which frames hold a face, frame
+    numbers and the frame rate."""
+
+    weights: np.ndarray
+    rotations: np.ndarray | None
+    present: np.ndarray
+    frame_numbers: np.ndarray
+    fps: float
+    name: str = "facecast"
+
+    def to_sequence(self) -> FapSequence:
+        """The take as FAPs: every FAP the table maps (and the rotations drive) is present in
+        the frames that hold a face; frames without one have no FAP."""
+        faps = faps_from_weights(self.weights, self.rotations)
+        active = np.zeros(NUM_FAPS, bool)
+        active[mapped_faps() - 1] = True
+        if self.rotations is not None:
+            active[[f - 1 for f in (*HEAD_FAPS, *EYE_FAPS)]] = True
+        mask = self.present[:, None] & active[None, :]
+        # FAP values are whole numbers of FAPU (as the .fap files and bitstreams carry them)
+        return FapSequence(np.where(mask, np.round(faps), 0.0), mask, self.fps, self.name,
+                           frame_numbers=self.frame_numbers)
+
+
+def take_from_sequence(seq: FapSequence) -> Take:
+    """The blendshape weights and Live Link rotations that best give a FAP sequence (absent
+    FAPs are left out of each frame's fit; a frame without any FAP has zero weights)."""
+    values = seq.values
+    weights = weights_from_faps(values, seq.mask)
+    rotations = rotations_from_faps(np.where(seq.mask, values, 0.0))
+    return Take(weights, rotations, seq.mask[:, 2:].any(axis=1), seq.frame_numbers.copy(),
+                seq.fps, seq.name)
+
+
+#: Frame rates a measured one is snapped to when within 1 %.
+COMMON_RATES: tuple[float, ...] = (23.976, 24.0, 25.0, 29.97, 30.0, 48.0, 50.0, 59.94, 60.0,
+                                   90.0, 100.0, 120.0)
+
+
+def frame_rate(step_seconds: float, default: float = 30.0) -> float:
+    """The frame rate of a median frame step (seconds), snapped to a common rate within 1 %;
+    ``default`` when the step says nothing (no step, zero)."""
+    if not np.isfinite(step_seconds) or step_seconds <= 0:
+        return default
+    fps = 1.0 / step_seconds
+    best = min(COMMON_RATES, key=lambda r: abs(r - fps))
+    return best if abs(best - fps) <= 0.01 * best else round(fps, 3)
+
+
+def frames_at(times: np.ndarray, fps: float) -> np.ndarray:
+    """Frame numbers (from 0) of times in seconds at a frame rate."""
+    if len(times) == 0:
+        return np.zeros(0, np.int64)
+    return np.round((times - times[0]) * fps).astype(np.int64)
+
+
+def format_arkit_json(take: Take) -> str:
+    """A take as the ARKit weights JSON of docs/interop.md: names, fps, a frame per row with
+    its time, 52 weights (ARKit order) and the 9 Live Link rotations (radians)."""
+    import json
+
+    n = len(take.weights)
+    rotations = take.rotations if take.rotations is not None else np.zeros((n, 9))
+    frames = [{"frame": int(f), "time": round(float(f) / take.fps, 6),
+               "face": bool(p),
+               "weights": [round(float(x), 6) for x in w],
+               "rotations": [round(float(x), 6) for x in r]}
+              for f, p, w, r in zip(take.frame_numbers, take.present,
+                                    np.clip(take.weights, 0.0, 1.0), rotations, strict=True)]
+    doc = {"format": "facecast-arkit-weights", "version": 1, "name": take.name,
+           "fps": take.fps, "names": list(ARKIT_NAMES), "rotationNames": list(ROTATION_NAMES),
+           "frames": frames}
+    return json.dumps(doc, indent=None, separators=(",", ":")) + "\n"
