@@ -299,8 +299,8 @@ v.validateBytes(data, {maxIssues: 100}).then(r => {
 """
 
 
-@pytest.mark.parametrize("mode", ["morph", "baked"])
-def test_khronos_validator_finds_no_error(mode, morph, baked, tmp_path):
+@pytest.mark.parametrize("mode", ["morph", "baked", "arkit"])
+def test_khronos_validator_finds_no_error(mode, request, tmp_path):
     node = shutil.which("node")
     package = validator_path()
     if node is None or package is None:
@@ -308,7 +308,7 @@ def test_khronos_validator_finds_no_error(mode, morph, baked, tmp_path):
                     "(npm install --prefix /opt/gltfv gltf-validator, or set "
                     "FACECAST_GLTF_VALIDATOR to its folder)")
     path = tmp_path / f"{mode}.glb"
-    path.write_bytes(morph if mode == "morph" else baked)
+    path.write_bytes(request.getfixturevalue(mode))
     run = subprocess.run([node, "-e", _VALIDATE, str(package), str(path)],
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
@@ -420,3 +420,59 @@ def test_command_refuses_bad_input_in_one_line(files, capsys):
     assert main(["gltf", str(files["anim"]), "-o", str(out), "--level", "1"]) == 2
     assert "--level" in capsys.readouterr().err
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ ARKit blendshapes
+@pytest.fixture(scope="module")
+def arkit(face, demo) -> bytes:
+    return export_gltf(demo, face, "morph", "arkit")
+
+
+def test_arkit_targets_are_named_and_move_the_right_points(face, arkit):
+    from facecast.interop.arkit import ARKIT_NAMES
+
+    doc, binary = read_glb(arkit)
+    skin = next(m for m in doc["meshes"] if m["name"] == "skin")
+    assert tuple(skin["extras"]["targetNames"]) == ARKIT_NAMES
+    targets = skin["primitives"][0]["targets"]
+    assert len(targets) == 52
+
+    def offset(shape: str, fp: str) -> np.ndarray:
+        binding = face.feature_points[fp]
+        assert binding.mesh == "skin"
+        return accessor(doc, binary, targets[ARKIT_NAMES.index(shape)]["POSITION"])[
+            binding.vertex]
+
+    mw = face.fapu.MW * 1024  # the mouth width
+    assert offset("jawOpen", "2.1")[1] < -0.05 * mw  # the chin goes down
+    # the face's left upper eyelid (3.1) closes: down
+    assert offset("eyeBlinkLeft", "3.1")[1] < -0.3 * face.fapu.IRISD * 1024
+    assert abs(offset("eyeBlinkLeft", "3.2")[1]) < 1e-9  # the right one stays
+    assert offset("mouthSmileLeft", "8.3")[1] > 0.02 * mw  # the left lip corner rises
+    assert offset("mouthSmileLeft", "8.3")[0] > 0  # ... and goes out to the face's left (+x)
+    assert abs(offset("mouthSmileLeft", "8.4")[1]) < 1e-9
+
+
+def test_arkit_weights_drive_the_engines_shapes(face, demo, arkit):
+    """Weights in [0, 1] from the mapping; the file at a frame is the engine at the FAPs
+    those weights give (the head from the stream's FAP 48-50): exactly on the skin, where
+    the tables are linear, and within 0.2 % of the face's size on the eyeballs, whose turn a
+    morph target follows along the chord."""
+    from facecast.interop.arkit import faps_from_weights
+
+    doc, binary = read_glb(arkit)
+    anim = doc["animations"][0]
+    deformer = Deformer(face)
+    skin = next(i for i, n in enumerate(doc["nodes"]) if n["name"] == "skin")
+    channel = next(c for c in anim["channels"] if c["target"] == {"node": skin,
+                                                                  "path": "weights"})
+    weights = accessor(doc, binary, anim["samplers"][channel["sampler"]]["output"])
+    weights = weights.reshape(demo.n_frames, 52)
+    assert weights.min() >= 0 and weights.max() <= 1 and weights.max() > 0.5
+    for frame in (30, 57, 88, 108):
+        faps = faps_from_weights(weights[frame])[0]
+        faps[47:50] = demo.values[frame, 47:50]
+        want = deformer.mesh_positions(deformer.deform(faps))
+        for name, p in evaluate(doc, binary, frame).items():
+            tol = (2e-3 if name.endswith("_eye") else 1e-4) * size_of(face)
+            assert np.abs(p - want[name]).max() <= tol, (frame, name)

@@ -31,12 +31,13 @@ from pathlib import Path
 import numpy as np
 
 import facecast
-from facecast.animation.engine import Deformer
+from facecast.animation.engine import HEAD_FAPS, N_COLUMNS, Deformer
 from facecast.errors import FacecastError, OptionError
 from facecast.interop.gltf_glb import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, Glb
 from facecast.interop.gltf_rig import Rig, Step, engine_values
 from facecast.model.face_model import FaceModel, Mesh
 from facecast.model.fap_sequence import FapSequence
+from facecast.mpeg4.faps import NUM_FAPS
 
 __all__ = ["BLENDSHAPE_SETS", "MODES", "export_gltf"]
 
@@ -74,7 +75,7 @@ def export_gltf(seq: FapSequence, face: FaceModel, mode: str = "morph",
     if mode == "baked":
         writer.baked(deformer, values)
     elif blendshapes == "arkit":
-        writer.arkit(deformer, values)
+        writer.arkit(deformer, values, Rig.of(face))
     else:
         writer.morph(Rig.of(face), values)
     glb.doc["animations"] = [{"name": seq.name or "facecast", "channels": writer.channels,
@@ -195,16 +196,7 @@ class _Writer:
             weights = (np.column_stack([t.weights(values) for t in targets]) if targets
                        else None)
             leaf = self.mesh_node(mesh, index, weights)
-            parent, key = None, ()
-            for step in rig.chains[name]:
-                key = (*key, step)
-                if key not in placed:
-                    placed[key] = self.step_nodes(step, values, parent)
-                parent = placed[key]
-            if parent is None:
-                self.roots.append(leaf)
-            else:
-                self.glb.doc["nodes"][parent].setdefault("children", []).append(leaf)
+            self.place(leaf, rig.chains[name], values, placed)
 
     def step_nodes(self, step: Step, values: np.ndarray, parent: int | None) -> int:
         """The node(s) of one rigid step under ``parent``; returns the node its children go
@@ -257,9 +249,47 @@ class _Writer:
                 out = self.glb.sparse_accessor(ones, np.ones(n_frames), n_frames * n_frames, 1)
                 self.channel(node, "weights", out)
 
-    def arkit(self, deformer: Deformer, values: np.ndarray) -> None:
-        """The 52 ARKit shapes as morph targets, driven by the mapped weights."""
-        raise FacecastError("--blendshapes arkit needs facecast.interop.arkit (not merged yet)")
+    def arkit(self, deformer: Deformer, values: np.ndarray, rig: Rig) -> None:
+        """The 52 ARKit shapes as morph targets, driven by the mapped weights; the head
+        turns as a node."""
+        from facecast.interop.arkit import ARKIT_NAMES, blendshape_matrix, weights_from_faps
+
+        rows = np.zeros((len(ARKIT_NAMES), N_COLUMNS))
+        rows[:, :NUM_FAPS] = blendshape_matrix()
+        rows[:, [f - 1 for f in HEAD_FAPS]] = 0.0  # the head is a node, not a shape
+        shapes = deformer.deform_batch(engine_values(rows)) - deformer.neutral[None]
+        faps = values[:, :NUM_FAPS].copy()
+        weights = weights_from_faps(faps)
+        heads = {name: [s for s in chain if set(s.faps) <= set(HEAD_FAPS)]
+                 for name, chain in rig.chains.items()}
+        extras = {"blendshapes": "arkit"}
+        placed: dict[tuple, int] = {}
+        for name, mesh in self.face.meshes.items():
+            part = shapes[:, deformer.slices[name], :].astype(np.float32)
+            targets = []
+            for k, shape in enumerate(ARKIT_NAMES):
+                idx = np.flatnonzero(np.any(part[k] != 0, axis=1))
+                targets.append((shape, idx, part[k, idx]))
+            index = self.mesh(mesh, targets, extras)
+            if index is None:
+                continue
+            leaf = self.mesh_node(mesh, index, weights)
+            self.place(leaf, heads[name], values, placed)
+
+    def place(self, leaf: int, chain: list[Step], values: np.ndarray,
+              placed: dict[tuple, int]) -> None:
+        """Put a mesh node under its chain of step nodes (shared with the meshes whose
+        chains begin alike)."""
+        parent, key = None, ()
+        for step in chain:
+            key = (*key, step)
+            if key not in placed:
+                placed[key] = self.step_nodes(step, values, parent)
+            parent = placed[key]
+        if parent is None:
+            self.roots.append(leaf)
+        else:
+            self.glb.doc["nodes"][parent].setdefault("children", []).append(leaf)
 
 
 def _identity(path: str) -> np.ndarray:
