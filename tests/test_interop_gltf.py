@@ -292,30 +292,37 @@ def validator_path() -> Path | None:
 
 _VALIDATE = """
 const v = require(process.argv[1]);
-const data = new Uint8Array(require('fs').readFileSync(process.argv[2]));
-v.validateBytes(data, {maxIssues: 100}).then(r => {
-  process.stdout.write(JSON.stringify(r.issues));
-}, e => { process.stderr.write(String(e)); process.exit(1); });
+const fs = require('fs');
+(async () => {
+  const out = {};
+  for (const path of process.argv.slice(2)) {
+    const r = await v.validateBytes(new Uint8Array(fs.readFileSync(path)), {maxIssues: 100});
+    out[path] = r.issues;
+  }
+  process.stdout.write(JSON.stringify(out));
+})().catch(e => { process.stderr.write(String(e)); process.exit(1); });
 """
 
 
-@pytest.mark.parametrize("mode", ["morph", "baked", "arkit"])
-def test_khronos_validator_finds_no_error(mode, request, tmp_path):
+def test_khronos_validator_finds_no_error(request, tmp_path):
     node = shutil.which("node")
     package = validator_path()
     if node is None or package is None:
         pytest.skip("the Khronos glTF validator needs node and the npm package gltf-validator "
                     "(npm install --prefix /opt/gltfv gltf-validator, or set "
                     "FACECAST_GLTF_VALIDATOR to its folder)")
-    path = tmp_path / f"{mode}.glb"
-    path.write_bytes(request.getfixturevalue(mode))
-    run = subprocess.run([node, "-e", _VALIDATE, str(package), str(path)],
-                         capture_output=True, text=True, timeout=120)
+    paths = []
+    for mode in ("morph", "baked", "arkit"):
+        paths.append(tmp_path / f"{mode}.glb")
+        paths[-1].write_bytes(request.getfixturevalue(mode))
+    run = subprocess.run([node, "-e", _VALIDATE, str(package), *map(str, paths)],
+                         capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
-    issues = json.loads(run.stdout)
-    errors = [m for m in issues["messages"] if m["severity"] == 0]
-    assert issues["numErrors"] == 0, errors
-    assert issues["numWarnings"] == 0, [m for m in issues["messages"] if m["severity"] == 1]
+    for path, issues in json.loads(run.stdout).items():
+        errors = [m for m in issues["messages"] if m["severity"] == 0]
+        assert issues["numErrors"] == 0, (path, errors)
+        warnings = [m for m in issues["messages"] if m["severity"] == 1]
+        assert issues["numWarnings"] == 0, (path, warnings)
 
 
 def _box_face() -> FaceModel:
