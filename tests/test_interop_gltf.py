@@ -256,6 +256,51 @@ def test_baked_is_the_engine_to_float32(face, demo, baked):
     assert all(len(n.get("children", [])) == 0 for n in doc["nodes"])
 
 
+def unit_normals(p: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals of a triangle mesh (zero where no triangle is)."""
+    v = p[faces]
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    acc = np.zeros_like(p)
+    for k in range(3):
+        np.add.at(acc, faces[:, k], n)
+    return acc / np.maximum(np.linalg.norm(acc, axis=1, keepdims=True), 1e-300)
+
+
+def file_normals(doc: dict, binary: bytes, mesh_name: str, frame: int) -> np.ndarray:
+    """A mesh's NORMAL at a keyframe in its own space: base + sum weight x target."""
+    node = next(i for i, n in enumerate(doc["nodes"]) if n["name"] == mesh_name)
+    mesh = doc["meshes"][doc["nodes"][node]["mesh"]]
+    prim = mesh["primitives"][0]
+    n = accessor(doc, binary, prim["attributes"]["NORMAL"])
+    anim = doc["animations"][0]
+    channel = next(c for c in anim["channels"] if c["target"] == {"node": node,
+                                                                  "path": "weights"})
+    w = accessor(doc, binary, anim["samplers"][channel["sampler"]]["output"])
+    w = w.reshape(-1, len(prim["targets"]))[frame]
+    for wk, target in zip(w, prim["targets"], strict=True):
+        if wk:
+            n = n + wk * accessor(doc, binary, target["NORMAL"])
+    return n
+
+
+def test_normals_follow_the_deformation(face, demo, morph, baked):
+    """Baked: the engine's normals at the frame (to float32); morph: within a few degrees
+    (normals blend linearly between a target's ends) where the jaw opens and the face smiles."""
+    skin = face.meshes["skin"]
+    used = np.zeros(skin.n_vertices, bool)
+    used[skin.faces.ravel()] = True
+    for frame in (30, 57):
+        want = unit_normals(engine_positions(face, demo, [frame])[0]["skin"], skin.faces)
+        doc, binary = read_glb(baked)
+        got = file_normals(doc, binary, "skin", frame)
+        assert np.abs(got - want)[used].max() < 1e-5
+        doc, binary = read_glb(morph)
+        got = file_normals(doc, binary, "skin", frame)
+        got /= np.linalg.norm(got, axis=1, keepdims=True)
+        angle = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", got, want), -1, 1)))[used]
+        assert np.percentile(angle, 99) < 3.0 and angle.max() < 20.0, (frame, angle.max())
+
+
 def test_trimesh_reads_both(morph, baked, face):
     import io
 
@@ -272,7 +317,7 @@ def test_trimesh_reads_both(morph, baked, face):
 def test_pygltflib_reads_both(morph, face, demo):
     pygltflib = pytest.importorskip("pygltflib", reason="pygltflib (the test extra) reads "
                                     "the .glb back")
-    short = export_gltf(demo[50:70], face, "baked")  # pygltflib is slow on many accessors
+    short = export_gltf(demo[50:56], face, "baked")  # pygltflib is slow on many accessors
     for name, data in (("morph", morph), ("baked", short)):
         gltf = pygltflib.GLTF2.load_from_bytes(data)
         assert len(gltf.meshes) == len(face.meshes)

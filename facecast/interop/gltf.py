@@ -8,11 +8,13 @@ Modes:
   the head's FAP 48-50 about feature point 7.1) are chains of nodes; the animation is one
   weight channel per mesh and one rotation (translation, scale) channel per moving node,
   keyed at every frame with LINEAR interpolation. At the frames, base + sum of weight x target,
-  then the nodes, is the engine's deformation exactly (to float32).
+  then the nodes, is the engine's deformation exactly (to float32). Each target is the shape
+  at the furthest the animation drives it (weights 0..1); its NORMAL change is the normals'
+  there, so lighting is exact at a target's extreme and blended linearly between.
 - ``baked``: each mesh carries one morph target per frame (the engine's vertices minus the
   neutral ones, stored sparse: only the vertices that move) and the weights are one-hot,
-  LINEAR, so a player shows the engine's vertices at the frames and blends them linearly
-  between. Nodes do not move.
+  LINEAR, so a player shows the engine's vertices (and their normals) at the frames and
+  blends them linearly between. Nodes do not move.
 - ``blendshapes="arkit"``: the meshes carry the 52 ARKit shapes, each the engine's deformation
   at that shape's FAP row, named as ARKit names them (``mesh.extras.targetNames``); the
   weights come from the mapping (least squares in [0, 1]); the head still turns as a node.
@@ -29,6 +31,7 @@ import mimetypes
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 
 import facecast
 from facecast.animation.engine import HEAD_FAPS, N_COLUMNS, Deformer
@@ -39,7 +42,7 @@ from facecast.model.face_model import FaceModel, Mesh
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import NUM_FAPS
 
-__all__ = ["BLENDSHAPE_SETS", "MODES", "export_gltf"]
+__all__ = ["BLENDSHAPE_SETS", "MODES", "export_gltf", "vertex_normals"]
 
 #: The export modes: morph targets from the FAT, or the engine's vertices per frame.
 MODES: tuple[str, ...] = ("morph", "baked")
@@ -77,7 +80,7 @@ def export_gltf(seq: FapSequence, face: FaceModel, mode: str = "morph",
     elif blendshapes == "arkit":
         writer.arkit(deformer, values, Rig.of(face))
     else:
-        writer.morph(Rig.of(face), values)
+        writer.morph(Rig.of(face).fitted(values), values)
     glb.doc["animations"] = [{"name": seq.name or "facecast", "channels": writer.channels,
                               "samplers": writer.samplers}] if writer.channels else []
     if not glb.doc["animations"]:
@@ -124,8 +127,10 @@ class _Writer:
         g = self.glb
         n = mesh.n_vertices
         kind = np.uint16 if n <= 0xFFFF else np.uint32
+        normals = vertex_normals(mesh.vertices, mesh.faces)
         attributes = {"POSITION": g.accessor(mesh.vertices.astype(np.float32),
-                                             target=ARRAY_BUFFER, bounds=True)}
+                                             target=ARRAY_BUFFER, bounds=True),
+                      "NORMAL": g.accessor(normals.astype(np.float32), target=ARRAY_BUFFER)}
         if mesh.colors is not None:
             attributes["COLOR_0"] = g.accessor(mesh.colors.astype(np.float32),
                                                target=ARRAY_BUFFER)
@@ -147,21 +152,24 @@ class _Writer:
                            "material": g.add("materials", material), "mode": 4}
         out: dict = {"name": mesh.name, "primitives": [primitive]}
         if targets:
-            primitive["targets"] = [{"POSITION": self.offsets(n, index, delta)}
-                                    for _, index, delta in targets]
+            changes = normal_changes(mesh, normals, targets)
+            primitive["targets"] = [
+                {"POSITION": self.offsets(n, index, delta),
+                 "NORMAL": self.offsets(n, *change, bounds=False)}
+                for (_, index, delta), change in zip(targets, changes, strict=True)]
             out["weights"] = [0.0] * len(targets)
             out["extras"] = {"targetNames": [name for name, _, _ in targets], **(extras or {})}
         return g.add("meshes", out)
 
-    def offsets(self, n: int, index: np.ndarray, delta: np.ndarray) -> int:
-        """A morph target's POSITION offsets: sparse where few vertices move."""
+    def offsets(self, n: int, index: np.ndarray, delta: np.ndarray, bounds: bool = True) -> int:
+        """A morph target's offsets (POSITION, NORMAL): sparse where few vertices change."""
         order = np.argsort(index, kind="stable")
         index, delta = np.asarray(index)[order], np.asarray(delta, np.float32)[order]
         if 16 * len(index) < 12 * n:
-            return self.glb.sparse_accessor(index, delta, n, 3, bounds=True)
+            return self.glb.sparse_accessor(index, delta, n, 3, bounds=bounds)
         full = np.zeros((n, 3), np.float32)
         full[index] = delta
-        return self.glb.accessor(full, target=ARRAY_BUFFER, bounds=True)
+        return self.glb.accessor(full, target=ARRAY_BUFFER, bounds=bounds)
 
     def texture(self, mesh: Mesh) -> int | None:
         """The mesh's texture image embedded (PNG or JPEG found under the texture root)."""
@@ -290,6 +298,47 @@ class _Writer:
             self.roots.append(leaf)
         else:
             self.glb.doc["nodes"][parent].setdefault("children", []).append(leaf)
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals; +z for a vertex no triangle uses."""
+    v = vertices[faces]
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    acc = np.column_stack([np.bincount(faces.ravel(), np.repeat(n[:, k], 3),
+                                       minlength=len(vertices)) for k in range(3)])
+    length = np.linalg.norm(acc, axis=1, keepdims=True)
+    out = np.divide(acc, length, out=np.zeros_like(acc), where=length > 0)
+    out[length[:, 0] == 0] = (0.0, 0.0, 1.0)
+    return out
+
+
+def normal_changes(mesh: Mesh, normals: np.ndarray,
+                   targets: list[tuple[str, np.ndarray, np.ndarray]],
+                   chunk: int = 32) -> list[tuple[np.ndarray, np.ndarray]]:
+    """For each morph target (name, vertex indices, offsets): the vertices whose normal it
+    changes and the change, the mesh's normals at weight 1 minus the neutral ones (between,
+    players blend them linearly and normalise)."""
+    faces = mesh.faces
+    n, m = mesh.n_vertices, len(faces)
+    incidence = sp.csr_matrix((np.ones(3 * m), (faces.ravel(), np.repeat(np.arange(m), 3))),
+                              shape=(n, m))
+    out = []
+    for lo in range(0, len(targets), chunk):
+        part = targets[lo:lo + chunk]
+        p = np.broadcast_to(mesh.vertices, (len(part), n, 3)).copy()
+        for k, (_, index, delta) in enumerate(part):
+            p[k, index] += delta
+        v = p[:, faces]  # (targets, triangles, 3 corners, xyz)
+        fn = np.cross(v[:, :, 1] - v[:, :, 0], v[:, :, 2] - v[:, :, 0])
+        acc = (incidence @ fn.transpose(1, 0, 2).reshape(m, -1)).reshape(n, len(part), 3)
+        length = np.linalg.norm(acc, axis=2, keepdims=True)
+        unit = np.divide(acc, length, out=np.zeros_like(acc), where=length > 0)
+        unit[length[:, :, 0] == 0] = (0.0, 0.0, 1.0)
+        change = unit.transpose(1, 0, 2) - normals[None]
+        for k in range(len(part)):
+            keep = np.flatnonzero(np.abs(change[k]).max(axis=1) > 1e-7)
+            out.append((keep, change[k, keep]))
+    return out
 
 
 def _identity(path: str) -> np.ndarray:

@@ -6,14 +6,16 @@ frame.
 The engine moves a vertex of mesh m to A_m(p + sum_j (clamp(x_j, lo_j, hi_j) - base_j) d_j),
 where A_m composes the mesh's FaceDefTransforms (translations and scales, then part rotations,
 then the head's FAP 48-50), each about its centre. A piece [a, b] of an interval that lies on
-one side of 0 is a morph target: its weight (clamp(x, a, b) - base) / S (0..1 over the piece's
-extent S) times the target S d (or -S d below 0) is the piece's term, exactly. A_m is a chain
+one side of 0 is a morph target: its weight (clamp(x, a, b) - base) / S times the target S d
+(or -S d below 0) is the piece's term, exactly. S is the piece's extent (a FAP's intra range
+for an open end), or, fitted to an animation, the furthest the animation drives it, so the
+weights run 0..1 and the target is the shape at the animation's extreme. A_m is a chain
 of glTF nodes: a rotation or scale about c is a node at c turning (scaling) a child at -c.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -184,6 +186,20 @@ class Rig:
                     steps.append(Step(kind, centre, ((column, vec),)))
             rig.chains[name] = steps[::-1]
         return rig
+
+    def fitted(self, values: np.ndarray) -> Rig:
+        """The rig with each target scaled to the animation: weight 1 at the frame that
+        drives it furthest (targets it never drives keep their extent)."""
+        targets = {}
+        for mesh, ts in self.targets.items():
+            mine = []
+            for t in ts:
+                reach = float(np.max(np.abs(t.weights(values)), initial=0.0)) * t.scale
+                if reach > 0:
+                    t = replace(t, scale=reach, delta=t.delta * (reach / t.scale))
+                mine.append(t)
+            targets[mesh] = mine
+        return Rig(targets, self.chains)
 
     def columns(self) -> set[int]:
         """The engine columns that move something."""
