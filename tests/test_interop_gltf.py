@@ -357,7 +357,7 @@ def test_khronos_validator_finds_no_error(request, tmp_path):
                     "(npm install --prefix /opt/gltfv gltf-validator, or set "
                     "FACECAST_GLTF_VALIDATOR to its folder)")
     paths = []
-    for mode in ("morph", "baked", "arkit"):
+    for mode in ("morph", "baked", "arkit", "textured"):
         paths.append(tmp_path / f"{mode}.glb")
         paths[-1].write_bytes(request.getfixturevalue(mode))
     run = subprocess.run([node, "-e", _VALIDATE, str(package), *map(str, paths)],
@@ -396,6 +396,46 @@ def _box_face() -> FaceModel:
     ]
     return FaceModel([skin, part], {"2.2": FeaturePointBinding("skin", 1)}, tables,
                      name="box")
+
+
+@pytest.fixture(scope="module")
+def png(tmp_path_factory) -> Path:
+    import cv2
+
+    where = tmp_path_factory.mktemp("texture")
+    picture = np.zeros((8, 16, 3), np.uint8)
+    picture[:4] = (0, 0, 255)  # red on top (OpenCV writes BGR)
+    ok, data = cv2.imencode(".png", picture)
+    assert ok
+    (where / "skin.png").write_bytes(data.tobytes())
+    return where / "skin.png"
+
+
+@pytest.fixture(scope="module")
+def textured(png) -> bytes:
+    face = _box_face()
+    skin = face.meshes["skin"]
+    skin.uv = np.array([[0, 0], [1, 0], [0, 1], [1, 1]], float)
+    skin.texture = png.name
+    seq = FapSequence(np.zeros((3, 68)), np.ones((3, 68), bool), 25.0, "still")
+    return export_gltf(seq, face, texture_root=png.parent)
+
+
+def test_the_texture_is_embedded(textured, png):
+    doc, binary = read_glb(textured)
+    skin = next(m for m in doc["meshes"] if m["name"] == "skin")
+    material = doc["materials"][skin["primitives"][0]["material"]]
+    texture = doc["textures"][material["pbrMetallicRoughness"]["baseColorTexture"]["index"]]
+    image = doc["images"][texture["source"]]
+    assert image["mimeType"] == "image/png"
+    view = doc["bufferViews"][image["bufferView"]]
+    start = view.get("byteOffset", 0)
+    assert binary[start:start + view["byteLength"]] == png.read_bytes()
+    uv = accessor(doc, binary, skin["primitives"][0]["attributes"]["TEXCOORD_0"])
+    assert np.allclose(uv, [[0, 1], [1, 1], [0, 0], [1, 0]])  # v = 0 is the image's top
+    part = next(m for m in doc["meshes"] if m["name"] == "part")
+    assert "baseColorTexture" not in doc["materials"][part["primitives"][0]["material"]][
+        "pbrMetallicRoughness"]
 
 
 def test_a_hand_made_rig_matches_the_engine():
