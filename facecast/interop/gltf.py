@@ -81,10 +81,9 @@ def export_gltf(seq: FapSequence, face: FaceModel, mode: str = "morph",
         writer.arkit(deformer, values, Rig.of(face))
     else:
         writer.morph(Rig.of(face).fitted(values), values)
-    glb.doc["animations"] = [{"name": seq.name or "facecast", "channels": writer.channels,
-                              "samplers": writer.samplers}] if writer.channels else []
-    if not glb.doc["animations"]:
-        del glb.doc["animations"]
+    if writer.channels:
+        glb.doc["animations"] = [{"name": seq.name or "facecast", "channels": writer.channels,
+                                  "samplers": writer.samplers}]
     glb.doc["scenes"] = [{"name": face.name, "nodes": writer.roots}]
     glb.doc["scene"] = 0
     return glb.to_bytes()
@@ -242,9 +241,8 @@ class _Writer:
             rows = deformer.slices[name]
             delta = (positions[:, rows, :].astype(np.float32)
                      - mesh.vertices.astype(np.float32)[None])
-            moving = np.any(delta != 0, axis=(0, 2)).any()
             targets = []
-            if moving:
+            if np.any(delta != 0):
                 for k in range(n_frames):
                     idx = np.flatnonzero(np.any(delta[k] != 0, axis=1))
                     targets.append((f"frame {k}", idx, delta[k, idx]))
