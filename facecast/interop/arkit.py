@@ -12,7 +12,8 @@ from importlib import resources
 import numpy as np
 
 from facecast.errors import FacecastError, FileLocatedError
-from facecast.model.fap_sequence import FapSequence
+from facecast.interop._box_qp import solve_frames
+from facecast.model.fap_sequence import N_EXPRESSION_FIELDS, N_VISEME_FIELDS, FapSequence
 from facecast.mpeg4.faps import GROUP_OF, NUM_FAPS
 from facecast.mpeg4.fapu import AU_RADIANS
 
@@ -141,11 +142,14 @@ def faps_from_weights(weights: np.ndarray, rotations: np.ndarray | None = None) 
     w = _weights_2d(weights)
     faps = w @ _matrix()
     if rotations is not None:
-        rot = faps_from_rotations(rotations)
+        rot = np.asarray(rotations, dtype=np.float64).reshape(-1, len(ROTATION_NAMES))
         if len(rot) != len(faps):
             raise FacecastError(f"rotations have {len(rot)} frames, weights {len(faps)}")
-        columns = [f - 1 for f in (*HEAD_FAPS, *EYE_FAPS)]
-        faps[:, columns] = rot[:, columns]
+        if not np.isfinite(rot).all():
+            raise FacecastError("rotations must be finite")
+        for k, fap in enumerate(ROTATION_FAPS):
+            if fap:
+                np.multiply(rot[:, k], 1.0 / AU_RADIANS, out=faps[:, fap - 1])
     return faps
 
 
@@ -180,10 +184,10 @@ def rotations_from_faps(faps: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------ FAPs -> weights
 #: Damping of the least squares (relative to a shape's unit-scaled norm): where shapes cancel
 #: (mouthLeft + mouthRight, eyeWide + eyeBlink) it picks the smaller weights.
-DAMPING = 1e-4
+DAMPING = 1e-3
 _SWEEPS = 100
-_TOLERANCE = 1e-9
-_CHUNK = 2048
+_TOLERANCE = 1e-10
+_PARALLEL = 8  # runs of frames solved side by side
 
 
 @cache
@@ -192,47 +196,6 @@ def _scales() -> np.ndarray:
     s = np.abs(_matrix()).max(axis=0)
     s[s == 0] = 1.0
     return s
-
-
-def _objective(q: np.ndarray, c: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return 0.5 * np.einsum("ij,ij->i", x, x @ q) - np.einsum("ij,ij->i", c, x)
-
-
-def _solve_box(q: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """min 0.5 x'Qx - c'x over 0 <= x <= 1 for every row of c at once (projected Newton
-    steps on the free variables, with a halving line search; Q positive definite)."""
-    n, k = c.shape
-    eye = np.eye(k)
-    x = np.clip(np.linalg.solve(q, c.T).T, 0.0, 1.0)
-    todo = np.arange(n)
-    for _ in range(_SWEEPS):
-        xs, cs = x[todo], c[todo]
-        g = xs @ q - cs
-        bound = ((xs <= 0.0) & (g > 0)) | ((xs >= 1.0) & (g < 0))
-        free = ~bound
-        moving = np.abs(np.where(free, g, 0.0)).max(axis=1) > _TOLERANCE
-        if not moving.any():
-            break
-        todo, xs, cs, g, free = todo[moving], xs[moving], cs[moving], g[moving], free[moving]
-        both = free[:, :, None] & free[:, None, :]
-        system = np.where(both, q[None], eye[None])
-        d = np.linalg.solve(system, np.where(free, -g, 0.0)[:, :, None])[:, :, 0]
-        start = _objective(q, cs, xs)
-        alpha = np.ones(len(todo))
-        done = np.zeros(len(todo), bool)
-        new = xs.copy()
-        for _ in range(30):
-            trial = np.clip(xs + alpha[:, None] * d, 0.0, 1.0)
-            ok = ~done & (_objective(q, cs, trial) <= start)
-            new[ok] = trial[ok]
-            done |= ok
-            if done.all():
-                break
-            alpha = np.where(done, alpha, alpha * 0.5)
-        x[todo] = new
-        if not done.any():
-            break
-    return x
 
 
 def weights_from_faps(faps: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
@@ -261,8 +224,9 @@ def weights_from_faps(faps: np.ndarray, mask: np.ndarray | None = None) -> np.nd
         ak = a[:, key]
         q = ak @ ak.T + DAMPING * np.eye(len(ARKIT_NAMES))
         c = b[np.ix_(rows, np.flatnonzero(key))] @ ak.T
-        for lo in range(0, len(rows), _CHUNK):
-            out[rows[lo:lo + _CHUNK]] = _solve_box(q, c[lo:lo + _CHUNK])
+        chunks = max(1, min(_PARALLEL, len(rows) // 256))
+        out[rows] = solve_frames(q, np.ascontiguousarray(c), np.zeros(len(ARKIT_NAMES)),
+                                 chunks, _TOLERANCE, _SWEEPS)
     return out
 
 
@@ -332,10 +296,22 @@ class Take:
         active[mapped_faps() - 1] = True
         if self.rotations is not None:
             active[[f - 1 for f in (*HEAD_FAPS, *EYE_FAPS)]] = True
-        mask = self.present[:, None] & active[None, :]
+        n = len(faps)
+        mask = np.empty((n, NUM_FAPS), bool)
+        mask[:] = active
         # FAP values are whole numbers of FAPU (as the .fap files and bitstreams carry them)
-        return FapSequence(np.where(mask, np.round(faps), 0.0), mask, self.fps, self.name,
-                           frame_numbers=self.frame_numbers)
+        np.round(faps, out=faps)
+        faps[:, ~active] = 0.0
+        if not self.present.all():
+            mask[~self.present] = False
+            faps[~self.present] = 0.0
+        frames = np.asarray(self.frame_numbers, dtype=np.int64)
+        if frames.shape != (n,):
+            raise FacecastError(f"a take of {n} frames needs {n} frame numbers")
+        return FapSequence.from_checked_arrays(
+            faps, mask, self.fps, self.name, visemes=np.zeros((n, N_VISEME_FIELDS), np.int64),
+            expressions=np.zeros((n, N_EXPRESSION_FIELDS), np.int64), frame_numbers=frames,
+            version="2.1")
 
 
 def take_from_sequence(seq: FapSequence) -> Take:

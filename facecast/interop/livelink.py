@@ -47,9 +47,9 @@ class UnknownColumnWarning(UserWarning):
 
 
 def looks_like_livelink(head: bytes) -> bool:
-    """True when a file starts as a Live Link Face CSV (a Timecode,BlendShapeCount header)."""
+    """True when a file starts as a Live Link Face CSV (a header with BlendShapeCount)."""
     first = head.lstrip(b"\xef\xbb\xbf").split(b"\n", 1)[0].lower().replace(b" ", b"")
-    return first.startswith(b"timecode,blendshapecount")
+    return b"blendshapecount" in first.rstrip(b"\r").split(b",")
 
 
 def _line_of(data: bytes, offset: int) -> int:
@@ -152,9 +152,11 @@ def parse_livelink(data: bytes, path: str | os.PathLike = "<data>") -> Take:
                                  _line_of(data, int(starts[r])))
     weights = np.zeros((n, len(ARKIT_NAMES)))
     cols = np.array(list(shape_col), dtype=np.int64)
-    block = values[:, cols + 3]
-    outside = (block < -WEIGHT_SLACK) | (block > 1 + WEIGHT_SLACK)
-    if outside.any():
+    first, last = int(cols.min()) + 3, int(cols.max()) + 4
+    block = (values[:, first:last] if np.array_equal(cols + 3, np.arange(first, last))
+             else values[:, cols + 3])
+    if n and (block.min() < -WEIGHT_SLACK or block.max() > 1 + WEIGHT_SLACK):
+        outside = (block < -WEIGHT_SLACK) | (block > 1 + WEIGHT_SLACK)
         r, k = (int(v) for v in np.argwhere(outside)[0])
         col = int(cols[k])
         raise InteropFormatError(f"row {r + 1}, column {col + 1} ({names[col]}): weight "

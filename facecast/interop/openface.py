@@ -166,8 +166,8 @@ def parse_openface(data: bytes, path: str | os.PathLike = "<data>") -> FapSequen
         fps = 30.0
         frames = (v[:, col["frame"]] - v[0, col["frame"]]).astype(np.int64) if n else \
             np.zeros(0, np.int64)
-    return FapSequence(np.where(mask, np.round(faps), 0.0), mask, fps, Path(path).stem or "openface",
-                       frame_numbers=frames)
+    return FapSequence(np.where(mask, np.round(faps), 0.0), mask, fps,
+                       Path(path).stem or "openface", frame_numbers=frames)
 
 
 def read_openface(path: str | os.PathLike) -> FapSequence:
