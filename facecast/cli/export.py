@@ -60,8 +60,7 @@ def run(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``export`` subcommand."""
-    p = sub.add_parser("export", help="export an animation as ARKit blendshape weights "
-                       "(Live Link Face CSV, ARKit JSON)",
+    p = sub.add_parser("export", help="write an animation as ARKit blendshape weights",
                        description="Write an animation (.fap or .fba) as the 52 ARKit "
                        "blendshape weights that best give its FAPs (bounded least squares "
                        "through facecast's ARKit table), with the head and eye rotations: a "

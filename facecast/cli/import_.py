@@ -60,8 +60,8 @@ def run(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``import`` subcommand."""
-    p = sub.add_parser(NAME, help="import a Live Link Face, MediaPipe or OpenFace capture as "
-                       "FAPs", description="Convert another tool's face capture to an MPEG-4 "
+    p = sub.add_parser(NAME, help="read a Live Link, MediaPipe or OpenFace capture",
+                       description="Convert another tool's face capture to an MPEG-4 "
                        "animation: a Live Link Face CSV (ARKit blendshapes and head/eye "
                        "rotations), MediaPipe Face Landmarker blendshapes saved as JSON or "
                        "CSV, or an OpenFace 2.0 CSV (action units, head pose, gaze). The "
