@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     out.say(f"wrote {shown(args.output)}  ({seq.n_frames} frames at {seq.fps:g} fps as "
             f"{'a Live Link Face CSV' if fmt == 'livelink' else 'ARKit weights JSON'})")
     if not args.quiet and seq.n_frames:
-        trip = round_trip(seq.values, seq.mask)
+        trip = round_trip(seq.values, seq.mask, weights=take.weights)
         for group, residual in trip.residual_by_group.items():
             size = trip.input_by_group[group]
             if size > 0:

@@ -242,16 +242,17 @@ class RoundTrip:
 
 
 def round_trip(faps: np.ndarray, mask: np.ndarray | None = None,
-               rotations: bool = True) -> RoundTrip:
+               rotations: bool = True, weights: np.ndarray | None = None) -> RoundTrip:
     """FAP -> weights -> FAP, with the residual per FAP group (facecast.mpeg4 groups 2-10).
 
     With ``rotations`` (as Live Link Face carries them) the head FAPs 48-50 and the eyeball
     FAPs 23-26 travel as rotations and come back exactly; without, the eyeballs come back
-    from the eyeLook shapes and the head not at all."""
+    from the eyeLook shapes and the head not at all. ``weights``: the fit, when already
+    made by ``weights_from_faps(faps, mask)``."""
     f = np.asarray(faps, dtype=np.float64).reshape(-1, NUM_FAPS)
     m = np.ones(f.shape, bool) if mask is None else np.broadcast_to(np.asarray(mask, bool),
                                                                     f.shape)
-    weights = weights_from_faps(f, m)
+    weights = weights_from_faps(f, m) if weights is None else _weights_2d(weights)
     back = weights @ _matrix()
     if rotations:
         carried = [x - 1 for x in (*HEAD_FAPS, *EYE_FAPS)]
