@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     out.say(f"wrote {shown(args.output)}  ({seq.n_frames} frames at {seq.fps:g} fps as "
             f"{'a Live Link Face CSV' if fmt == 'livelink' else 'ARKit weights JSON'})")
     if not args.quiet and seq.n_frames:
-        trip = round_trip(seq.values, seq.mask)
+        trip = round_trip(seq.values, seq.mask, weights=take.weights)
         for group, residual in trip.residual_by_group.items():
             size = trip.input_by_group[group]
             if size > 0:
@@ -60,8 +60,7 @@ def run(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``export`` subcommand."""
-    p = sub.add_parser("export", help="export an animation as ARKit blendshape weights "
-                       "(Live Link Face CSV, ARKit JSON)",
+    p = sub.add_parser("export", help="write an animation as ARKit blendshape weights",
                        description="Write an animation (.fap or .fba) as the 52 ARKit "
                        "blendshape weights that best give its FAPs (bounded least squares "
                        "through facecast's ARKit table), with the head and eye rotations: a "
