@@ -197,3 +197,23 @@ def test_a_writer_killed_mid_write_leaves_nothing_the_next_writer_keeps(tmp_path
     write_bytes_atomic(target, b"complete")
     assert target.read_bytes() == b"complete"
     assert _left(tmp_path) == [mine.name]
+
+
+def test_every_kernel_compiles_through_facecast_jit():
+    """A module decorating with numba's own njit would fail again for such a user."""
+    import ast
+    from pathlib import Path
+
+    package = Path(__file__).resolve().parents[1] / "facecast"
+    direct = []
+    for path in package.rglob("*.py"):
+        if path.name == "jit.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module == "numba":
+                direct += [f"{path.relative_to(package)}:{node.lineno}" for a in node.names
+                           if a.name in ("njit", "jit")]
+            if isinstance(node, ast.Attribute) and node.attr in ("njit", "jit") and \
+                    isinstance(node.value, ast.Name) and node.value.id == "numba":
+                direct.append(f"{path.relative_to(package)}:{node.lineno}")
+    assert not direct, f"use facecast.jit.njit: {direct}"

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from facecast.jit import njit
 
 #: Exact powers of ten in float64 (10**0 .. 10**22).
 _POW10 = np.array([10.0 ** k for k in range(23)])
