@@ -151,38 +151,58 @@ def collapse_mesh(vertices: np.ndarray, faces: np.ndarray, target: int,
 
 
 # ---------------------------------------------------------------------- compiled loop
+# The loop keeps its state in a few packed records, so that one vertex's or one triangle's
+# data sit together in memory and the compiled helpers take few arguments.
+# Vertex floats D (n, 16): position, quadric, cost factor 1 + resist.
+_X, _QC, _FACTOR, _DCOLS = 0, 3, 13, 16
+# Vertex ints VI (n, 8): first corner of its triangle list, target of its heap entry, place in
+# the heap, three marks, slot in the gathered ring, flags.
+_HEAD, _TGT, _POS, _MARK, _MARK2, _MARK3, _SLOT, _FLAGS = 0, 1, 2, 3, 4, 5, 6, 7
+_BORDER, _PINNED, _ALIVE = 1, 2, 4
+# Triangles G (8 m,): triangle f at 8 f: its three vertices, the next corner of each corner's
+# vertex list, alive flag. Corner k of f is 8 f + k; its next corner is at 8 f + 3 + k.
+_NEXT, _FALIVE, _FSTRIDE = 3, 6, 8
+
+
 @njit(cache=True, nogil=True)
-def _error(q, u, x, px, py, pz):  # pragma: no cover
-    """Error of point p under the sum of the quadrics of vertices u and x."""
+def _cost(u, x, D):  # pragma: no cover
+    """The cost of collapsing u into x: the error of x's position under the sum of the
+    quadrics of u and x, plus the length term, times u's factor (length weight in D[0, 14])."""
+    px = D[x, 0]
+    py = D[x, 1]
+    pz = D[x, 2]
+    dx = D[u, 0] - px
+    dy = D[u, 1] - py
+    dz = D[u, 2] - pz
+    l2 = dx * dx + dy * dy + dz * dz
     e = 0.0
     for a in (u, x):
-        e += (q[a, 0] * px * px + 2 * q[a, 1] * px * py + 2 * q[a, 2] * px * pz
-              + 2 * q[a, 3] * px + q[a, 4] * py * py + 2 * q[a, 5] * py * pz + 2 * q[a, 6] * py
-              + q[a, 7] * pz * pz + 2 * q[a, 8] * pz + q[a, 9])
-    return e
+        e += (D[a, 3] * px * px + 2 * D[a, 4] * px * py + 2 * D[a, 5] * px * pz
+              + 2 * D[a, 6] * px + D[a, 7] * py * py + 2 * D[a, 8] * py * pz + 2 * D[a, 9] * py
+              + D[a, 10] * pz * pz + 2 * D[a, 11] * pz + D[a, 12])
+    return (max(e, 0.0) + D[0, 14] * l2 * l2) * D[u, _FACTOR]
 
 
 @njit(cache=True, nogil=True)
-def _gather(u, F, falive, head, nxt, fbuf, nbuf, ncnt, slot, mark, ids, max_degree
-            ):  # pragma: no cover
-    """Collect u's live triangles into fbuf (dropping dead corners from its list) and its
-    distinct neighbours into nbuf with their shared-triangle counts; returns (nf, nn), or
-    (-1, -1) when u has too many triangles."""
+def _gather(u, G, VI, S, ids, mcol, max_degree):  # pragma: no cover
+    """Collect u's live triangles (their offsets in G) into S[0], dropping dead corners from
+    its list, and its distinct neighbours into S[1] with their shared-triangle counts in S[2],
+    marking them in column mcol of VI; returns (nf, nn), or (-1, -1) when u has too many."""
     prev = -1
-    c = head[u]
+    c = VI[u, _HEAD]
     nf = 0
     while c >= 0:
-        nc = nxt[c]
-        f = c // 3
-        if not falive[f]:
+        nc = G[c + _NEXT]
+        b = c & -8
+        if G[b + _FALIVE] == 0:
             if prev < 0:
-                head[u] = nc
+                VI[u, _HEAD] = nc
             else:
-                nxt[prev] = nc
+                G[prev + _NEXT] = nc
         else:
             if nf >= max_degree:
                 return -1, -1
-            fbuf[nf] = f
+            S[0, nf] = b
             nf += 1
             prev = c
         c = nc
@@ -190,30 +210,29 @@ def _gather(u, F, falive, head, nxt, fbuf, nbuf, ncnt, slot, mark, ids, max_degr
     ida = ids[0]
     nn = 0
     for i in range(nf):
-        f = fbuf[i]
+        b = S[0, i]
         for k in range(3):
-            w = F[f, k]
+            w = G[b + k]
             if w == u:
                 continue
-            if mark[w] != ida:
+            if VI[w, mcol] != ida:
                 if nn >= max_degree:
                     return -1, -1
-                mark[w] = ida
-                slot[w] = nn
-                nbuf[nn] = w
-                ncnt[nn] = 1
+                VI[w, mcol] = ida
+                VI[w, _SLOT] = nn
+                S[1, nn] = w
+                S[2, nn] = 1
                 nn += 1
             else:
-                ncnt[slot[w]] += 1
+                S[2, VI[w, _SLOT]] += 1
     return nf, nn
 
 
 @njit(cache=True, nogil=True)
-def _allowed(u, x, cnt, V, F, falive, head, nxt, border, normals, fbuf, nf, mark, mark2,
-             ids, area_eps):  # pragma: no cover
+def _allowed(u, x, cnt, D, N, G, VI, S, nf, ids, area_eps):  # pragma: no cover
     """Whether collapsing u into its neighbour x (sharing cnt triangles) keeps the mesh
     manifold, its borders in place and no triangle flipped. Needs _gather(u) just before."""
-    if border[u]:
+    if VI[u, _FLAGS] & _BORDER:
         if cnt != 1:
             return False
     elif cnt != 2:
@@ -224,53 +243,59 @@ def _allowed(u, x, cnt, V, F, falive, head, nxt, border, normals, fbuf, nf, mark
     idb = ids[1]
     common = 0
     prev = -1
-    c = head[x]
+    c = VI[x, _HEAD]
     while c >= 0:
-        nc = nxt[c]
-        f = c // 3
-        if not falive[f]:  # drop dead corners from x's list on the way
+        nc = G[c + _NEXT]
+        b = c & -8
+        if G[b + _FALIVE] == 0:  # drop dead corners from x's list on the way
             if prev < 0:
-                head[x] = nc
+                VI[x, _HEAD] = nc
             else:
-                nxt[prev] = nc
+                G[prev + _NEXT] = nc
         else:
             for k in range(3):
-                y = F[f, k]
-                if y != x and y != u and mark[y] == ida and mark2[y] != idb:
-                    mark2[y] = idb
+                y = G[b + k]
+                if y != x and y != u and VI[y, _MARK] == ida and VI[y, _MARK2] != idb:
+                    VI[y, _MARK2] = idb
                     common += 1
             prev = c
         c = nc
     if common != cnt:
         return False
     # no triangle flipped or flattened
+    ux = D[u, 0]
+    uy = D[u, 1]
+    uz = D[u, 2]
+    xx = D[x, 0]
+    xy = D[x, 1]
+    xz = D[x, 2]
     for i in range(nf):
-        f = fbuf[i]
-        a, b, d = F[f, 0], F[f, 1], F[f, 2]
-        if a == x or b == x or d == x:
+        b = S[0, i]
+        a, bb, d = G[b], G[b + 1], G[b + 2]
+        if a == x or bb == x or d == x:
             continue
         # the corner at u moves to x: old and new normals by the two edges from it
         if a == u:
-            o1, o2 = b, d
-        elif b == u:
+            o1, o2 = bb, d
+        elif bb == u:
             o1, o2 = d, a
         else:
-            o1, o2 = a, b
-        e1x = V[o1, 0] - V[u, 0]
-        e1y = V[o1, 1] - V[u, 1]
-        e1z = V[o1, 2] - V[u, 2]
-        e2x = V[o2, 0] - V[u, 0]
-        e2y = V[o2, 1] - V[u, 1]
-        e2z = V[o2, 2] - V[u, 2]
+            o1, o2 = a, bb
+        e1x = D[o1, 0] - ux
+        e1y = D[o1, 1] - uy
+        e1z = D[o1, 2] - uz
+        e2x = D[o2, 0] - ux
+        e2y = D[o2, 1] - uy
+        e2z = D[o2, 2] - uz
         ox = e1y * e2z - e1z * e2y
         oy = e1z * e2x - e1x * e2z
         oz = e1x * e2y - e1y * e2x
-        g1x = V[o1, 0] - V[x, 0]
-        g1y = V[o1, 1] - V[x, 1]
-        g1z = V[o1, 2] - V[x, 2]
-        g2x = V[o2, 0] - V[x, 0]
-        g2y = V[o2, 1] - V[x, 1]
-        g2z = V[o2, 2] - V[x, 2]
+        g1x = D[o1, 0] - xx
+        g1y = D[o1, 1] - xy
+        g1z = D[o1, 2] - xz
+        g2x = D[o2, 0] - xx
+        g2y = D[o2, 1] - xy
+        g2z = D[o2, 2] - xz
         nx = g1y * g2z - g1z * g2y
         ny = g1z * g2x - g1x * g2z
         nz = g1x * g2y - g1y * g2x
@@ -280,33 +305,26 @@ def _allowed(u, x, cnt, V, F, falive, head, nxt, border, normals, fbuf, nf, mark
             return False
         s = 0.0
         for w in (x, o1, o2):
-            s += nx * normals[w, 0] + ny * normals[w, 1] + nz * normals[w, 2]
+            s += nx * N[w, 0] + ny * N[w, 1] + nz * N[w, 2]
         if s <= 0.0:
             return False
     return True
 
 
 @njit(cache=True, nogil=True)
-def _best(u, V, F, falive, head, nxt, Q, border, pinned, weight, normals, fbuf, nbuf, ncnt,
-          cost, slot, mark, mark2, ids, length_weight, area_eps, max_degree):  # pragma: no cover
+def _best(u, D, N, G, VI, S, cost, ids, area_eps, max_degree):  # pragma: no cover
     """The cheapest allowed collapse of u: (cost, target vertex), or (inf, -1)."""
-    if pinned[u]:
+    if VI[u, _FLAGS] & _PINNED:
         return np.inf, -1
-    nf, nn = _gather(u, F, falive, head, nxt, fbuf, nbuf, ncnt, slot, mark, ids, max_degree)
+    nf, nn = _gather(u, G, VI, S, ids, _MARK, max_degree)
     if nf <= 0:
         return np.inf, -1
+    need = 1 if VI[u, _FLAGS] & _BORDER else 2
     for j in range(nn):
-        x = nbuf[j]
-        ok = ncnt[j] == 1 if border[u] else ncnt[j] == 2
-        if not ok:
+        if S[2, j] != need:
             cost[j] = np.inf
-            continue
-        dx = V[u, 0] - V[x, 0]
-        dy = V[u, 1] - V[x, 1]
-        dz = V[u, 2] - V[x, 2]
-        l2 = dx * dx + dy * dy + dz * dz
-        e = _error(Q, u, x, V[x, 0], V[x, 1], V[x, 2])
-        cost[j] = (max(e, 0.0) + length_weight * l2 * l2) * (1.0 + weight[u])
+        else:
+            cost[j] = _cost(u, S[1, j], D)
     for _ in range(nn):
         j = -1
         best = np.inf
@@ -316,41 +334,28 @@ def _best(u, V, F, falive, head, nxt, Q, border, pinned, weight, normals, fbuf, 
                 j = i
         if j < 0:
             break
-        x = nbuf[j]
+        x = S[1, j]
         cost[j] = np.inf
-        if _allowed(u, x, ncnt[j], V, F, falive, head, nxt, border, normals, fbuf, nf, mark,
-                    mark2, ids, area_eps):
+        if _allowed(u, x, S[2, j], D, N, G, VI, S, nf, ids, area_eps):
             return best, x
     return np.inf, -1
 
 
 @njit(cache=True, nogil=True)
-def _cost(u, x, V, Q, weight, length_weight):  # pragma: no cover
-    """The cost of collapsing u into x."""
-    dx = V[u, 0] - V[x, 0]
-    dy = V[u, 1] - V[x, 1]
-    dz = V[u, 2] - V[x, 2]
-    l2 = dx * dx + dy * dy + dz * dz
-    e = _error(Q, u, x, V[x, 0], V[x, 1], V[x, 2])
-    return (max(e, 0.0) + length_weight * l2 * l2) * (1.0 + weight[u])
-
-
-@njit(cache=True, nogil=True)
-def _cheapest(u, V, F, falive, head, nxt, Q, border, pinned, weight, fbuf, nbuf, ncnt, slot,
-              mark, ids, length_weight, max_degree):  # pragma: no cover
+def _cheapest(u, D, G, VI, S, ids, max_degree):  # pragma: no cover
     """The cheapest collapse of u by cost alone (checked when it is popped): (cost, target
     vertex), or (inf, -1)."""
-    if pinned[u]:
+    if VI[u, _FLAGS] & _PINNED:
         return np.inf, -1
-    nf, nn = _gather(u, F, falive, head, nxt, fbuf, nbuf, ncnt, slot, mark, ids, max_degree)
+    nf, nn = _gather(u, G, VI, S, ids, _MARK, max_degree)
     best = np.inf
     target = -1
+    need = 1 if VI[u, _FLAGS] & _BORDER else 2
     for j in range(max(nn, 0)):
-        x = nbuf[j]
-        ok = ncnt[j] == 1 if border[u] else ncnt[j] == 2
-        if not ok:
+        if S[2, j] != need:
             continue
-        c = _cost(u, x, V, Q, weight, length_weight)
+        x = S[1, j]
+        c = _cost(u, x, D)
         if c < best:
             best = c
             target = x
@@ -358,23 +363,23 @@ def _cheapest(u, V, F, falive, head, nxt, Q, border, pinned, weight, fbuf, nbuf,
 
 
 @njit(cache=True, nogil=True)
-def _sift_up(hk, hv, pos, i):  # pragma: no cover
+def _sift_up(hk, hv, VI, i):  # pragma: no cover
     key, v = hk[i], hv[i]
     while i > 0:
-        parent = (i - 1) // 2
+        parent = (i - 1) >> 1
         if hk[parent] <= key:
             break
         hk[i] = hk[parent]
         hv[i] = hv[parent]
-        pos[hv[i]] = i
+        VI[hv[i], _POS] = i
         i = parent
     hk[i] = key
     hv[i] = v
-    pos[v] = i
+    VI[v, _POS] = i
 
 
 @njit(cache=True, nogil=True)
-def _sift_down(hk, hv, pos, i, size):  # pragma: no cover
+def _sift_down(hk, hv, VI, i, size):  # pragma: no cover
     key, v = hk[i], hv[i]
     while True:
         child = 2 * i + 1
@@ -386,43 +391,43 @@ def _sift_down(hk, hv, pos, i, size):  # pragma: no cover
             break
         hk[i] = hk[child]
         hv[i] = hv[child]
-        pos[hv[i]] = i
+        VI[hv[i], _POS] = i
         i = child
     hk[i] = key
     hv[i] = v
-    pos[v] = i
+    VI[v, _POS] = i
 
 
 @njit(cache=True, nogil=True)
-def _heap_set(hk, hv, pos, size, v, key):  # pragma: no cover
+def _heap_set(hk, hv, VI, size, v, key):  # pragma: no cover
     """Give vertex v the key (inf: take it out of the heap); returns the new size."""
-    i = pos[v]
+    i = VI[v, _POS]
     if key == np.inf:
         if i < 0:
             return size
         size -= 1
-        pos[v] = -1
+        VI[v, _POS] = -1
         if i < size:
             moved = hv[size]
             hk[i] = hk[size]
             hv[i] = moved
-            pos[moved] = i
-            _sift_up(hk, hv, pos, i)
-            if pos[moved] == i:
-                _sift_down(hk, hv, pos, i, size)
+            VI[moved, _POS] = i
+            _sift_up(hk, hv, VI, i)
+            if VI[moved, _POS] == i:
+                _sift_down(hk, hv, VI, i, size)
         return size
     if i < 0:
         hk[size] = key
         hv[size] = v
-        pos[v] = size
-        _sift_up(hk, hv, pos, size)
+        VI[v, _POS] = size
+        _sift_up(hk, hv, VI, size)
         return size + 1
     old = hk[i]
     hk[i] = key
     if key < old:
-        _sift_up(hk, hv, pos, i)
+        _sift_up(hk, hv, VI, i)
     else:
-        _sift_down(hk, hv, pos, i, size)
+        _sift_down(hk, hv, VI, i, size)
     return size
 
 
@@ -432,39 +437,40 @@ def _collapse_loop(V, F0, Q0, border, pinned, weight, normals, target, length_we
     """Collapse until at most ``target`` triangles are left or none is allowed."""
     n = V.shape[0]
     m = F0.shape[0]
-    F = F0.copy()
-    Q = Q0.copy()
-    falive = np.ones(m, np.bool_)
-    head = np.full(n, -1, np.int64)
-    nxt = np.full(3 * m, -1, np.int64)
-    for f in range(m):
+    D = np.zeros((max(n, 1), _DCOLS))
+    VI = np.zeros((n, 8), np.int64)
+    for u in range(n):
         for k in range(3):
-            c = 3 * f + k
-            w = F[f, k]
-            nxt[c] = head[w]
-            head[w] = c
-    valive = np.ones(n, np.bool_)
-    tgt = np.full(n, -1, np.int64)
-    mark = np.zeros(n, np.int64)
-    mark2 = np.zeros(n, np.int64)
-    mark3 = np.zeros(n, np.int64)
-    slot = np.zeros(n, np.int64)
+            D[u, k] = V[u, k]
+        for k in range(10):
+            D[u, _QC + k] = Q0[u, k]
+        D[u, _FACTOR] = 1.0 + weight[u]
+        VI[u, _HEAD] = -1
+        VI[u, _TGT] = -1
+        VI[u, _POS] = -1
+        VI[u, _FLAGS] = _ALIVE | (_BORDER if border[u] else 0) | (_PINNED if pinned[u] else 0)
+    D[0, 14] = length_weight
+    N = normals
+    G = np.full(_FSTRIDE * m, -1, np.int64)
+    for f in range(m):
+        b = _FSTRIDE * f
+        G[b + _FALIVE] = 1
+        for k in range(3):
+            w = F0[f, k]
+            G[b + k] = w
+            G[b + _NEXT + k] = VI[w, _HEAD]
+            VI[w, _HEAD] = b + k
     ids = np.zeros(3, np.int64)
-    fbuf = np.empty(max_degree, np.int64)
-    nbuf = np.empty(max_degree, np.int64)
-    ncnt = np.empty(max_degree, np.int64)
+    S = np.empty((4, max_degree), np.int64)
     cost = np.empty(max_degree)
-    ring = np.empty(max_degree, np.int64)
     hk = np.empty(max(n, 1))
     hv = np.empty(max(n, 1), np.int64)
-    pos = np.full(n, -1, np.int64)
     size = 0
     for u in range(n):
-        c, t = _cheapest(u, V, F, falive, head, nxt, Q, border, pinned, weight, fbuf, nbuf,
-                         ncnt, slot, mark, ids, length_weight, max_degree)
-        tgt[u] = t
+        c, t = _cheapest(u, D, G, VI, S, ids, max_degree)
+        VI[u, _TGT] = t
         if t >= 0:
-            size = _heap_set(hk, hv, pos, size, u, c)
+            size = _heap_set(hk, hv, VI, size, u, c)
     removed = np.empty(n, np.int64)
     kept = np.empty(n, np.int64)
     left = np.empty(n, np.int64)
@@ -473,41 +479,37 @@ def _collapse_loop(V, F0, Q0, border, pinned, weight, normals, target, length_we
     ring_id = -1
     while alive > target and size > 0:
         u = hv[0]
-        t = tgt[u]
+        t = VI[u, _TGT]
         ok = False
-        if t >= 0 and valive[t]:
-            nf, nn = _gather(u, F, falive, head, nxt, fbuf, nbuf, ncnt, slot, mark, ids,
-                             max_degree)
+        if t >= 0 and VI[t, _FLAGS] & _ALIVE:
+            nf, nn = _gather(u, G, VI, S, ids, _MARK, max_degree)
             ring_id = ids[0]
-            if nf > 0 and mark[t] == ring_id:
-                ok = _allowed(u, t, ncnt[slot[t]], V, F, falive, head, nxt, border, normals,
-                              fbuf, nf, mark, mark2, ids, area_eps)
+            if nf > 0 and VI[t, _MARK] == ring_id:
+                ok = _allowed(u, t, S[2, VI[t, _SLOT]], D, N, G, VI, S, nf, ids, area_eps)
         if not ok:  # stale: find u's best allowed collapse now
-            c, t = _best(u, V, F, falive, head, nxt, Q, border, pinned, weight, normals, fbuf,
-                         nbuf, ncnt, cost, slot, mark, mark2, ids, length_weight, area_eps,
-                         max_degree)
-            tgt[u] = t
-            size = _heap_set(hk, hv, pos, size, u, c)
+            c, t = _best(u, D, N, G, VI, S, cost, ids, area_eps, max_degree)
+            VI[u, _TGT] = t
+            size = _heap_set(hk, hv, VI, size, u, c)
             continue
         # collapse u -> t: triangles on the edge die, the others take t in u's place
-        c = head[u]
+        c = VI[u, _HEAD]
         while c >= 0:
-            nc = nxt[c]
-            f = c // 3
-            if falive[f]:
-                if F[f, 0] == t or F[f, 1] == t or F[f, 2] == t:
-                    falive[f] = False
+            nc = G[c + _NEXT]
+            b = c & -8
+            if G[b + _FALIVE]:
+                if G[b] == t or G[b + 1] == t or G[b + 2] == t:
+                    G[b + _FALIVE] = 0
                     alive -= 1
                 else:
-                    F[f, c % 3] = t
-                    nxt[c] = head[t]
-                    head[t] = c
+                    G[c] = t
+                    G[c + _NEXT] = VI[t, _HEAD]
+                    VI[t, _HEAD] = c
             c = nc
-        head[u] = -1
+        VI[u, _HEAD] = -1
         for i in range(10):
-            Q[t, i] += Q[u, i]
-        valive[u] = False
-        size = _heap_set(hk, hv, pos, size, u, np.inf)
+            D[t, _QC + i] += D[u, _QC + i]
+        VI[u, _FLAGS] &= ~_ALIVE
+        size = _heap_set(hk, hv, VI, size, u, np.inf)
         removed[steps] = u
         kept[steps] = t
         left[steps] = alive
@@ -515,25 +517,27 @@ def _collapse_loop(V, F0, Q0, border, pinned, weight, normals, target, length_we
         # t and its ring change: t, the vertices that aimed at u or t (whose cost grew) and
         # those of u's old ring on a border or without a collapse find their best again; the
         # other vertices of u's old ring only gained t as a neighbour: that one cost is tried
-        nf, nn = _gather(t, F, falive, head, nxt, fbuf, nbuf, ncnt, slot, mark3, ids,
-                         max_degree)
+        nf, nn = _gather(t, G, VI, S, ids, _MARK3, max_degree)
         nr = 0
         for i in range(max(nn, 0)):
-            w = nbuf[i]
-            if pinned[w]:
+            w = S[1, i]
+            flags = VI[w, _FLAGS]
+            if flags & _PINNED:
                 continue
-            if tgt[w] == t or tgt[w] == u or (mark[w] == ring_id and (border[w] or tgt[w] < 0)):
-                ring[nr] = w
+            tw = VI[w, _TGT]
+            in_ring = VI[w, _MARK] == ring_id
+            if tw == t or tw == u or (in_ring and (flags & _BORDER or tw < 0)):
+                S[3, nr] = w
                 nr += 1
-            elif mark[w] == ring_id:
-                c2 = _cost(w, t, V, Q, weight, length_weight)
-                if pos[w] >= 0 and c2 < hk[pos[w]]:
-                    tgt[w] = t
-                    size = _heap_set(hk, hv, pos, size, w, c2)
+            elif in_ring:
+                c2 = _cost(w, t, D)
+                p = VI[w, _POS]
+                if p >= 0 and c2 < hk[p]:
+                    VI[w, _TGT] = t
+                    size = _heap_set(hk, hv, VI, size, w, c2)
         for i in range(-1, nr):
-            w = t if i < 0 else ring[i]
-            c2, t2 = _cheapest(w, V, F, falive, head, nxt, Q, border, pinned, weight, fbuf,
-                               nbuf, ncnt, slot, mark, ids, length_weight, max_degree)
-            tgt[w] = t2
-            size = _heap_set(hk, hv, pos, size, w, c2)
+            w = t if i < 0 else S[3, i]
+            c2, t2 = _cheapest(w, D, G, VI, S, ids, max_degree)
+            VI[w, _TGT] = t2
+            size = _heap_set(hk, hv, VI, size, w, c2)
     return removed[:steps].copy(), kept[:steps].copy(), left[:steps].copy()
