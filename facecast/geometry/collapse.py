@@ -101,20 +101,77 @@ def faces_at(record: Collapses, steps: int) -> tuple[np.ndarray, np.ndarray]:
 def reference_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Unit area-weighted vertex normals (n, 3), summed over vertices at the same place (the
     two lips of a closed slit share one): the sides no collapse may turn a triangle from."""
-    v = vertices[faces]
-    fn = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-    normals = np.zeros_like(vertices)
-    for k in range(3):
-        normals += np.stack([np.bincount(faces[:, k], fn[:, j], len(vertices))
-                             for j in range(3)], axis=1)
-    order = np.lexsort(vertices.T[::-1])
-    p = vertices[order]
-    start = np.r_[True, np.any(p[1:] != p[:-1], axis=1)]
-    group = np.cumsum(start) - 1
-    summed = np.zeros((group[-1] + 1 if len(group) else 0, 3))
-    np.add.at(summed, group, normals[order])
-    normals[order] = summed[group]
-    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+    return _reference_normals(vertices, faces)
+
+
+@njit(cache=True, nogil=True)
+def _coincident(V):  # pragma: no cover
+    """Each vertex's representative among the vertices at exactly its place (the lowest
+    index of them)."""
+    n = V.shape[0]
+    rep = np.arange(n)
+    order = np.argsort(V[:, 0])
+    i = 0
+    while i < n:
+        j = i + 1
+        x = V[order[i], 0]
+        while j < n and V[order[j], 0] == x:
+            j += 1
+        if j - i > 1:  # the same x: sort the run by y, then z, and look for equal neighbours
+            run = order[i:j].copy()
+            run = run[np.argsort(V[run, 2], kind="mergesort")]
+            run = run[np.argsort(V[run, 1], kind="mergesort")]
+            a = 0
+            while a < len(run):
+                b = a + 1
+                while (b < len(run) and V[run[b], 1] == V[run[a], 1]
+                       and V[run[b], 2] == V[run[a], 2]):
+                    b += 1
+                if b - a > 1:
+                    low = run[a:b].min()
+                    for k in range(a, b):
+                        rep[run[k]] = low
+                a = b
+        i = j
+    return rep
+
+
+@njit(cache=True, nogil=True)
+def _reference_normals(V, F):  # pragma: no cover
+    n = V.shape[0]
+    m = F.shape[0]
+    fn = np.empty((m, 3))
+    for f in range(m):
+        a, b, c = F[f, 0], F[f, 1], F[f, 2]
+        e1x, e1y, e1z = V[b, 0] - V[a, 0], V[b, 1] - V[a, 1], V[b, 2] - V[a, 2]
+        e2x, e2y, e2z = V[c, 0] - V[a, 0], V[c, 1] - V[a, 1], V[c, 2] - V[a, 2]
+        fn[f, 0] = e1y * e2z - e1z * e2y
+        fn[f, 1] = e1z * e2x - e1x * e2z
+        fn[f, 2] = e1x * e2y - e1y * e2x
+    normals = np.zeros((n, 3))
+    part = np.empty((n, 3))
+    for k in range(3):  # corner by corner, in triangle order
+        part[:] = 0.0
+        for f in range(m):
+            w = F[f, k]
+            for j in range(3):
+                part[w, j] += fn[f, j]
+        normals += part
+    rep = _coincident(V)
+    summed = np.zeros((n, 3))
+    for v in range(n):
+        for j in range(3):
+            summed[rep[v], j] += normals[v, j]
+    for v in range(n):
+        r = rep[v]
+        x, y, z = summed[r, 0], summed[r, 1], summed[r, 2]
+        length = max(np.sqrt(x * x + y * y + z * z), 1e-300)
+        normals[v, 0] = x / length
+        normals[v, 1] = y / length
+        normals[v, 2] = z / length
+    return normals
 
 
 def collapse_mesh(vertices: np.ndarray, faces: np.ndarray, target: int,
