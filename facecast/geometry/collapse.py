@@ -103,26 +103,62 @@ def reference_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     two lips of a closed slit share one): the sides no collapse may turn a triangle from."""
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
-    return _reference_normals(vertices, faces)
+    order = np.argsort(vertices[:, 0], kind="stable") if len(vertices) else np.zeros(0, np.int64)
+    return _reference_normals(vertices, faces, order)
 
 
 @njit(cache=True, nogil=True)
-def _coincident(V):  # pragma: no cover
+def _before(V, a, b):  # pragma: no cover
+    """Whether vertex a comes before b by (y, z), NaN last."""
+    for k in (1, 2):
+        p, q = V[a, k], V[b, k]
+        if p < q or (q != q and p == p):
+            return True
+        if p > q or (p != p and q == q):
+            return False
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _sort_run(V, run):  # pragma: no cover
+    """Sort vertex indices in place by (y, z) (heapsort)."""
+    r = len(run)
+    for start in range(r // 2 - 1, -1, -1):
+        _sift(V, run, start, r)
+    for end in range(r - 1, 0, -1):
+        run[0], run[end] = run[end], run[0]
+        _sift(V, run, 0, end)
+
+
+@njit(cache=True, nogil=True)
+def _sift(V, run, i, size):  # pragma: no cover
+    while True:
+        child = 2 * i + 1
+        if child >= size:
+            return
+        if child + 1 < size and _before(V, run[child], run[child + 1]):
+            child += 1
+        if not _before(V, run[i], run[child]):
+            return
+        run[i], run[child] = run[child], run[i]
+        i = child
+
+
+@njit(cache=True, nogil=True)
+def _coincident(V, order):  # pragma: no cover
     """Each vertex's representative among the vertices at exactly its place (the lowest
-    index of them)."""
+    index of them); ``order``: the vertices sorted by x."""
     n = V.shape[0]
     rep = np.arange(n)
-    order = np.argsort(V[:, 0])
     i = 0
     while i < n:
         j = i + 1
         x = V[order[i], 0]
         while j < n and V[order[j], 0] == x:
             j += 1
-        if j - i > 1:  # the same x: sort the run by y, then z, and look for equal neighbours
+        if j - i > 1:  # the same x: sort the run by y, z and look for equal neighbours
             run = order[i:j].copy()
-            run = run[np.argsort(V[run, 2], kind="mergesort")]
-            run = run[np.argsort(V[run, 1], kind="mergesort")]
+            _sort_run(V, run)
             a = 0
             while a < len(run):
                 b = a + 1
@@ -139,7 +175,7 @@ def _coincident(V):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def _reference_normals(V, F):  # pragma: no cover
+def _reference_normals(V, F, order):  # pragma: no cover
     n = V.shape[0]
     m = F.shape[0]
     fn = np.empty((m, 3))
@@ -159,7 +195,7 @@ def _reference_normals(V, F):  # pragma: no cover
             for j in range(3):
                 part[w, j] += fn[f, j]
         normals += part
-    rep = _coincident(V)
+    rep = _coincident(V, order)
     summed = np.zeros((n, 3))
     for v in range(n):
         for j in range(3):
@@ -405,6 +441,12 @@ def _cheapest(u, D, G, VI, S, ids, max_degree):  # pragma: no cover
     if VI[u, _FLAGS] & _PINNED:
         return np.inf, -1
     nf, nn = _gather(u, G, VI, S, ids, _MARK, max_degree)
+    return _pick(u, nn, D, VI, S)
+
+
+@njit(cache=True, nogil=True)
+def _pick(u, nn, D, VI, S):  # pragma: no cover
+    """The cheapest collapse of unpinned u among its nn neighbours gathered in S."""
     best = np.inf
     target = -1
     need = 1 if VI[u, _FLAGS] & _BORDER else 2
@@ -575,6 +617,7 @@ def _collapse_loop(V, F0, Q0, border, pinned, weight, normals, target, length_we
         # those of u's old ring on a border or without a collapse find their best again; the
         # other vertices of u's old ring only gained t as a neighbour: that one cost is tried
         nf, nn = _gather(t, G, VI, S, ids, _MARK3, max_degree)
+        ct, tt = (np.inf, -1) if VI[t, _FLAGS] & _PINNED else _pick(t, nn, D, VI, S)
         nr = 0
         for i in range(max(nn, 0)):
             w = S[1, i]
@@ -592,8 +635,10 @@ def _collapse_loop(V, F0, Q0, border, pinned, weight, normals, target, length_we
                 if p >= 0 and c2 < hk[p]:
                     VI[w, _TGT] = t
                     size = _heap_set(hk, hv, VI, size, w, c2)
-        for i in range(-1, nr):
-            w = t if i < 0 else S[3, i]
+        VI[t, _TGT] = tt
+        size = _heap_set(hk, hv, VI, size, t, ct)
+        for i in range(nr):
+            w = S[3, i]
             c2, t2 = _cheapest(w, D, G, VI, S, ids, max_degree)
             VI[w, _TGT] = t2
             size = _heap_set(hk, hv, VI, size, w, c2)
