@@ -18,7 +18,8 @@ kept where it loses them. Printed, in one run:
 
 pymeshlab is in the optional extra ``bench`` (``pip install -e ".[bench]"``); without it the
 pymeshlab columns say so. Run: python benchmarks/bench_geometry_lod.py [--triangles 100000]
-(numba compiles its kernels on the first run).
+[--only-time] (numba compiles its kernels on the first run). ``--only-time`` prints the
+collapse time alone, with its parts (reference normals, quadrics, proxy weights, the loop).
 """
 
 from __future__ import annotations
@@ -29,9 +30,10 @@ import time
 import numpy as np
 from timing import best_of
 
-from facecast.geometry.collapse import collapse_mesh
+from facecast.geometry.collapse import collapse_mesh, reference_normals
 from facecast.geometry.distance import symmetric_distance
 from facecast.geometry.lod import RESIST, proximity_weights, reduce_face, scalable_face
+from facecast.geometry.quadrics import mesh_quadrics
 from facecast.geometry.simplify import budget
 from facecast.model.default_face import default_face
 from facecast.model.face_model import FaceModel
@@ -48,6 +50,31 @@ def _collapse_to(face: FaceModel, triangles: int) -> None:
         pins = np.zeros(mesh.n_vertices, dtype=bool)
         pins[[b.vertex for b in face.feature_points.values() if b.mesh == name]] = True
         collapse_mesh(mesh.vertices, mesh.faces, targets[name], pins, RESIST * weights[name])
+
+
+def _collapse_parts(face: FaceModel, triangles: int) -> dict[str, float]:
+    """CPU seconds of the parts of ``_collapse_to``: proxy weights, reference normals,
+    quadrics, and the whole of ``collapse_mesh`` (which computes normals and quadrics)."""
+    parts = dict.fromkeys(("proxy weights", "reference normals", "quadrics",
+                           "collapse_mesh"), 0.0)
+    targets = budget(face, triangles)
+    t0 = time.process_time()
+    weights = proximity_weights(face)
+    parts["proxy weights"] = time.process_time() - t0
+    for name, mesh in face.meshes.items():
+        pins = np.zeros(mesh.n_vertices, dtype=bool)
+        pins[[b.vertex for b in face.feature_points.values() if b.mesh == name]] = True
+        t0 = time.process_time()
+        reference_normals(mesh.vertices, mesh.faces)
+        t1 = time.process_time()
+        mesh_quadrics(mesh.vertices, mesh.faces)
+        t2 = time.process_time()
+        collapse_mesh(mesh.vertices, mesh.faces, targets[name], pins, RESIST * weights[name])
+        t3 = time.process_time()
+        parts["reference normals"] += t1 - t0
+        parts["quadrics"] += t2 - t1
+        parts["collapse_mesh"] += t3 - t2
+    return parts
 
 
 def _cpu(fn) -> float:
@@ -129,6 +156,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--triangles", type=int, default=100_000)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--only-time", action="store_true",
+                        help="print the collapse time 100k -> 1k and its parts, nothing else")
     args = parser.parse_args()
     face = default_face(args.triangles)
     print(f"default face: {face.n_faces} triangles, {face.n_vertices} vertices, "
@@ -137,9 +166,15 @@ def main() -> None:
     _collapse_to(face, 1000)  # compile
     wall = best_of(lambda: _collapse_to(face, 1000), args.repeat)
     cpu = min(_cpu(lambda: _collapse_to(face, 1000)) for _ in range(args.repeat))
-    verdict = "meets" if wall <= TARGET_SECONDS else "misses"
+    verdict = "meets" if cpu <= TARGET_SECONDS else "misses"
     print(f"\ncollapse {face.n_faces} -> 1000 triangles: {wall:.3f} s wall, {cpu:.3f} s CPU "
-          f"(target <= {TARGET_SECONDS} s: {verdict})")
+          f"(target <= {TARGET_SECONDS} s CPU: {verdict}; best of {args.repeat})")
+    runs = [_collapse_parts(face, 1000) for _ in range(args.repeat)]
+    print("  parts, CPU, best of the runs: " + ", ".join(
+        f"{k} {min(r[k] for r in runs):.3f} s" for k in runs[0])
+        + " (collapse_mesh includes its own normals and quadrics)")
+    if args.only_time:
+        return
 
     t0 = time.perf_counter()
     finest = reduce_face(face, LEVELS[-1])
