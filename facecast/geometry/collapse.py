@@ -244,6 +244,10 @@ def collapse_mesh(vertices: np.ndarray, faces: np.ndarray, target: int,
 
 
 # ---------------------------------------------------------------------- compiled loop
+#: The loop's helpers allocate nothing, so they are compiled without reference counting
+#: (numba's ``_nrt`` option): their array arguments are the loop's, which holds them, and the
+#: counting's atomic operations on every call cost about a tenth of the loop's time.
+_helper = njit(cache=True, nogil=True, _nrt=False)
 # The loop keeps its state in a few packed records, so that one vertex's or one triangle's
 # data sit together in memory and the compiled helpers take few arguments.
 # Vertex floats D (n, 16): position, quadric, cost factor 1 + resist.
@@ -257,7 +261,7 @@ _BORDER, _PINNED, _ALIVE = 1, 2, 4
 _NEXT, _FALIVE, _FSTRIDE = 3, 6, 8
 
 
-@njit(cache=True, nogil=True)
+@_helper
 def _cost(u, x, D):  # pragma: no cover
     """The cost of collapsing u into x: the error of x's position under the sum of the
     quadrics of u and x, plus the length term, times u's factor (length weight in D[0, 14])."""
@@ -276,7 +280,7 @@ def _cost(u, x, D):  # pragma: no cover
     return (max(e, 0.0) + D[0, 14] * l2 * l2) * D[u, _FACTOR]
 
 
-@njit(cache=True, nogil=True)
+@_helper
 def _gather(u, G, VI, S, ids, mcol, max_degree):  # pragma: no cover
     """Collect u's live triangles (their offsets in G) into S[0], dropping dead corners from
     its list, and its distinct neighbours into S[1] with their shared-triangle counts in S[2],
@@ -321,7 +325,7 @@ def _gather(u, G, VI, S, ids, mcol, max_degree):  # pragma: no cover
     return nf, nn
 
 
-@njit(cache=True, nogil=True)
+@_helper
 def _allowed(u, x, cnt, D, N, G, VI, S, nf, ids, area_eps):  # pragma: no cover
     """Whether collapsing u into its neighbour x (sharing cnt triangles) keeps the mesh
     manifold, its borders in place and no triangle flipped. Needs _gather(u) just before."""
@@ -404,7 +408,7 @@ def _allowed(u, x, cnt, D, N, G, VI, S, nf, ids, area_eps):  # pragma: no cover
     return True
 
 
-@njit(cache=True, nogil=True)
+@_helper
 def _best(u, D, N, G, VI, S, cost, ids, area_eps, max_degree):  # pragma: no cover
     """The cheapest allowed collapse of u: (cost, target vertex), or (inf, -1)."""
     if VI[u, _FLAGS] & _PINNED:
@@ -434,7 +438,7 @@ def _best(u, D, N, G, VI, S, cost, ids, area_eps, max_degree):  # pragma: no cov
     return np.inf, -1
 
 
-@njit(cache=True, nogil=True)
+@_helper
 def _cheapest(u, D, G, VI, S, ids, max_degree):  # pragma: no cover
     """The cheapest collapse of u by cost alone (checked when it is popped): (cost, target
     vertex), or (inf, -1)."""
@@ -444,7 +448,7 @@ def _cheapest(u, D, G, VI, S, ids, max_degree):  # pragma: no cover
     return _pick(u, nn, D, VI, S)
 
 
-@njit(cache=True, nogil=True)
+@_helper
 def _pick(u, nn, D, VI, S):  # pragma: no cover
     """The cheapest collapse of unpinned u among its nn neighbours gathered in S."""
     best = np.inf
@@ -461,7 +465,7 @@ def _pick(u, nn, D, VI, S):  # pragma: no cover
     return best, target
 
 
-@njit(cache=True, nogil=True)
+@_helper
 def _sift_up(hk, hv, VI, i):  # pragma: no cover
     key, v = hk[i], hv[i]
     while i > 0:
@@ -477,7 +481,7 @@ def _sift_up(hk, hv, VI, i):  # pragma: no cover
     VI[v, _POS] = i
 
 
-@njit(cache=True, nogil=True)
+@_helper
 def _sift_down(hk, hv, VI, i, size):  # pragma: no cover
     key, v = hk[i], hv[i]
     while True:
@@ -497,7 +501,7 @@ def _sift_down(hk, hv, VI, i, size):  # pragma: no cover
     VI[v, _POS] = i
 
 
-@njit(cache=True, nogil=True)
+@_helper
 def _heap_set(hk, hv, VI, size, v, key):  # pragma: no cover
     """Give vertex v the key (inf: take it out of the heap); returns the new size."""
     i = VI[v, _POS]
