@@ -103,79 +103,35 @@ def reference_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     two lips of a closed slit share one): the sides no collapse may turn a triangle from."""
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
-    order = np.argsort(vertices[:, 0], kind="stable") if len(vertices) else np.zeros(0, np.int64)
-    return _reference_normals(vertices, faces, order)
+    return _reference_normals(vertices, faces, _coincident(vertices))
 
 
-@njit(cache=True, nogil=True)
-def _before(V, a, b):  # pragma: no cover
-    """Whether vertex a comes before b by (y, z), NaN last."""
-    for k in (1, 2):
-        p, q = V[a, k], V[b, k]
-        if p < q or (q != q and p == p):
-            return True
-        if p > q or (p != p and q == q):
-            return False
-    return False
-
-
-@njit(cache=True, nogil=True)
-def _sort_run(V, run):  # pragma: no cover
-    """Sort vertex indices in place by (y, z) (heapsort)."""
-    r = len(run)
-    for start in range(r // 2 - 1, -1, -1):
-        _sift(V, run, start, r)
-    for end in range(r - 1, 0, -1):
-        run[0], run[end] = run[end], run[0]
-        _sift(V, run, 0, end)
-
-
-@njit(cache=True, nogil=True)
-def _sift(V, run, i, size):  # pragma: no cover
-    while True:
-        child = 2 * i + 1
-        if child >= size:
-            return
-        if child + 1 < size and _before(V, run[child], run[child + 1]):
-            child += 1
-        if not _before(V, run[i], run[child]):
-            return
-        run[i], run[child] = run[child], run[i]
-        i = child
-
-
-@njit(cache=True, nogil=True)
-def _coincident(V, order):  # pragma: no cover
+def _coincident(vertices: np.ndarray) -> np.ndarray:
     """Each vertex's representative among the vertices at exactly its place (the lowest
-    index of them); ``order``: the vertices sorted by x."""
-    n = V.shape[0]
+    index of them)."""
+    n = len(vertices)
     rep = np.arange(n)
-    i = 0
-    while i < n:
-        j = i + 1
-        x = V[order[i], 0]
-        while j < n and V[order[j], 0] == x:
-            j += 1
-        if j - i > 1:  # the same x: sort the run by y, z and look for equal neighbours
-            run = order[i:j].copy()
-            _sort_run(V, run)
-            a = 0
-            while a < len(run):
-                b = a + 1
-                while (b < len(run) and V[run[b], 1] == V[run[a], 1]
-                       and V[run[b], 2] == V[run[a], 2]):
-                    b += 1
-                if b - a > 1:
-                    low = run[a:b].min()
-                    for k in range(a, b):
-                        rep[run[k]] = low
-                a = b
-        i = j
+    if n < 2:
+        return rep
+    order = np.argsort(vertices[:, 0], kind="stable")
+    x = vertices[order, 0]
+    same = x[1:] == x[:-1]
+    tied = np.zeros(n, dtype=bool)
+    tied[:-1] |= same
+    tied[1:] |= same
+    candidates = np.sort(order[tied])  # the vertices that share their x with another
+    if not len(candidates):
+        return rep
+    p = vertices[candidates]
+    by_place = candidates[np.lexsort(p.T[::-1])]
+    q = vertices[by_place]
+    start = np.r_[True, np.any(q[1:] != q[:-1], axis=1)]
+    rep[by_place] = by_place[start][np.cumsum(start) - 1]
     return rep
 
 
 @njit(cache=True, nogil=True)
-def _reference_normals(V, F, order):  # pragma: no cover
+def _reference_normals(V, F, rep):  # pragma: no cover
     n = V.shape[0]
     m = F.shape[0]
     fn = np.empty((m, 3))
@@ -195,7 +151,6 @@ def _reference_normals(V, F, order):  # pragma: no cover
             for j in range(3):
                 part[w, j] += fn[f, j]
         normals += part
-    rep = _coincident(V, order)
     summed = np.zeros((n, 3))
     for v in range(n):
         for j in range(3):
