@@ -26,6 +26,8 @@ done when it would
 The loop is numba-compiled with an indexed binary heap holding each vertex's cheapest
 collapse (updated in place when its neighbourhood changes); the collapse on top is checked
 against the rules when it comes up, and replaced by the vertex's best allowed one if it fails.
+Its state lives in packed records (one row of ints and one of floats per vertex, one row per
+triangle), and its helpers run without reference counting: see "compiled loop" below.
 """
 
 from __future__ import annotations
