@@ -271,8 +271,6 @@ def fdp_root(data: bytes, path: str | os.PathLike | None = None) -> Element:
             if inflater.unconsumed_tail or not inflater.eof or inflater.unused_data:
                 raise r.error(f"block L{level} M{mesh}: its deflated body is incomplete, too "
                               "large or followed by other bytes", at)
-            if zlib.compress(body, DEFLATE_LEVEL) != raw:
-                new(el, "deflated").text = hex_bytes(raw)
             b = Reader(body, path)
         else:
             b = Reader(data, path, body_at, body_at + length)
@@ -290,6 +288,8 @@ def fdp_root(data: bytes, path: str | os.PathLike | None = None) -> Element:
         if b.pos != b.end:
             raise r.error(f"block L{level} M{mesh} has {b.end - b.pos} bytes after its data",
                           at)
+        if coding == DEFLATED and zlib.compress(body, DEFLATE_LEVEL) != raw:
+            new(el, "deflated").text = hex_bytes(raw)  # another zlib's bytes, kept
     return root
 
 
