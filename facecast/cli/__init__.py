@@ -28,7 +28,7 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 COMMANDS: tuple[str, ...] = ("info", "encode", "adapt", "package", "decode", "fat", "lod",
                              "pose", "demo",
                              "render", "play", "face2d", "svg", "serve", "fetch", "capture",
-                             "say", "lipsync", "gaze", "mix", "express", "profiles")
+                             "say", "lipsync", "gaze", "mix", "express", "profiles", "ttx")
 
 #: The exit code after the reader of standard output went away (128 + SIGPIPE, as a shell
 #: reports a program that a closed pipe stopped).

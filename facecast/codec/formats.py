@@ -254,6 +254,30 @@ def _fdp_text(facts):
     return fdp_text(facts)
 
 
+def _ttx(head: bytes) -> bool:
+    from facecast.codec.ttx import is_ttx
+
+    return is_ttx(head)
+
+
+def _load_ttx(source: Source):
+    from facecast.codec.ttx import compile_ttx
+
+    return compile_ttx(source.data(), source.name)
+
+
+def _describe_ttx(source: Source):
+    from facecast.codec.ttx import describe_ttx
+
+    return describe_ttx(source)
+
+
+def _ttx_text(facts):
+    from facecast.codec.ttx import ttx_text
+
+    return ttx_text(facts)
+
+
 def _load_gbsd(source: Source):
     from facecast.xml_safety import parse_xml_bytes
 
@@ -269,6 +293,8 @@ CODEC_FORMATS: tuple[FileFormat, ...] = (
                describe.describe_face, describe.face_text),
     FileFormat("fdp", "scalable face definition stream", (".fdp",), _fdp, _load_fdp,
                _describe_fdp, _fdp_text),
+    FileFormat("ttx", "TTX dump (XML of a .fdp or .fba stream)", (".ttx",), _ttx, _load_ttx,
+               _describe_ttx, _ttx_text),
     FileFormat("gbsd", "MPEG-21 gBSD (bitstream syntax description)", (".gbsd.xml",), _gbsd,
                _load_gbsd, describe.describe_gbsd, describe.gbsd_text),
     FileFormat("mesh", "mesh file", (".obj", ".ply", ".gltf", ".glb", ".stl", ".off"), _mesh,
