@@ -11,6 +11,7 @@ ttx-fba.xsd. A malformed .ttx raises TtxError at its line.
 from __future__ import annotations
 
 import os
+import re
 from typing import Any
 
 from facecast.codec.fdp.layout import MAGIC as FDP_MAGIC
@@ -24,11 +25,13 @@ __all__ = ["KINDS", "TTX_VERSION", "TtxError", "compile_ttx", "describe_ttx", "d
 KINDS = {"fdp": (".fdp", "ttx-fdp.xsd"), "fba": (".fba", "ttx-fba.xsd")}
 
 
+_ROOT = re.compile(rb"(?:\xef\xbb\xbf)?\s*(?:<\?xml[^>]*\?>\s*)?(?:<!--.*?-->\s*)*"
+                   rb"<(fdp|fba)\s[^>]*\bttx\s*=", re.S)
+
+
 def is_ttx(head: bytes) -> bool:
     """Whether the first bytes of a file are a TTX dump (root <fdp> or <fba> with ``ttx``)."""
-    from facecast.codec.formats import xml_root
-
-    return xml_root(head) in KINDS and b"ttx=" in head[:4096]
+    return _ROOT.match(head) is not None
 
 
 def ttx_kind(data: bytes) -> str | None:
