@@ -16,14 +16,14 @@ from facecast.cli import main
 from facecast.codec.fap_text import read_fap
 from facecast.codec.fba import decode_fba, encode_fba, encode_scalable
 from facecast.codec.fdp import write_fdp
-from facecast.codec.fdp.layout import BLOCK, LEVEL, MAGIC
+from facecast.codec.fdp.layout import BLOCK, LEVEL, MAGIC, UNIT_KINDS
 from facecast.codec.ttx import TtxError, compile_ttx, dump_ttx, schema
 from facecast.codec.ttx.fba import fba_root
-from facecast.codec.ttx.fdp import BLOCK_KINDS, Array, Group, fdp_root
+from facecast.codec.ttx.fdp import BLOCK_KINDS, Array, Group, Scalar, fdp_root
 from facecast.mpeg4.faps import QUANT_STEPS
 from facecast.xml_safety import schema_errors
 from tests.conftest import REPO, SHARED, shared_path
-from tests.test_fdp_stream import handmade
+from tests.test_fdp_stream import handmade, with_positions
 
 VECTOR_DIR = SHARED / "data" / "fba"
 VECTORS = sorted(VECTOR_DIR.glob("*.fba")) if VECTOR_DIR.is_dir() else []
@@ -95,6 +95,7 @@ def test_fdp_dump_says_what_the_face_holds(scalable, fdp_stream):
     for block in root.iter("block"):
         offsets.append(int(block.get("offset")))
         codes = np.array(block.find("positions").text.split(), np.int64).reshape(-1, 3)
+        assert block.get("index_width") in ("1", "2", "4")
         assert len(codes) == int(block.get("vertices"))
         got[names[int(block.get("mesh"))]].append(lo + codes * step)
     for name in names:
@@ -105,18 +106,50 @@ def test_fdp_dump_says_what_the_face_holds(scalable, fdp_stream):
         assert coding in (0, 1) and mesh < len(names)
 
 
-def test_fdp_block_fields_come_from_the_table_and_the_schema_names_them():
-    """The dump is driven by BLOCK_KINDS: every array and group it lists is an element of the
-    block in the schema (a new kind of block needs both)."""
+def test_fdp_block_kinds_are_the_layout_table_and_the_schema_names_them():
+    """The dump is driven by layout.UNIT_KINDS: every kind there is a kind here with its body's
+    fields in order, and the schema declares each field (a new kind needs a schema type)."""
     xsd = etree.parse(str(REPO / "facecast" / "schemas" / "ttx-fdp.xsd"))
     ns = {"xs": "http://www.w3.org/2001/XMLSchema"}
+    assert [k.label for k in BLOCK_KINDS] == list(UNIT_KINDS)
     for kind in BLOCK_KINDS:
-        declared = set(xsd.xpath(f"//xs:complexType[@name='{kind.tag}']//xs:element/@name",
-                                 namespaces=ns))
-        fields = {f.tag for f in kind.fields if isinstance(f, (Array, Group))}
-        nested = {g.tag for f in kind.fields if isinstance(f, Group) for g in f.fields
-                  if isinstance(g, Array)}
-        assert fields | nested <= declared
+        body = UNIT_KINDS[kind.label][3]
+        assert [getattr(f, "name", None) or f.tag for f in kind.fields] == [b[0] for b in body]
+        where = f"//xs:complexType[@name='{kind.tag}']"
+        elements = set(xsd.xpath(f"{where}//xs:element/@name", namespaces=ns))
+        attributes = set(xsd.xpath(f"{where}/xs:attribute/@name", namespaces=ns))
+        assert {f.tag for f in kind.fields if isinstance(f, (Array, Group))} <= elements
+        assert {f.name for f in kind.fields if isinstance(f, Scalar)} <= attributes
+        assert {n for n in kind.names if n not in ("tag", "length")} <= attributes
+
+
+def test_fdp_position_blocks_round_trip_and_hold_the_level_positions(scalable):
+    """A stream with levels placed on their own: its position blocks are dumped too, and
+    their code differences added to the in-place codes (mod 65536) are the level's positions
+    quantised over the box, within half a step."""
+    placed = with_positions(scalable)
+    data = write_fdp(placed)[0]
+    xml = round_trip(data, "fdp")
+    root = etree.fromstring(xml)
+    blocks = root.findall("positionsBlock")
+    assert blocks and all(int(b.get("level")) < scalable.n_levels - 1 for b in blocks)
+    box = root.find("header/box")
+    lo = np.array(box.get("min").split(), np.float64)
+    hi = np.array(box.get("max").split(), np.float64)
+    step = (hi - lo) / 65535
+    names = list(scalable.face.meshes)
+    codes = {m: [] for m in range(len(names))}
+    for el in root:
+        m = el.get("mesh")
+        if el.tag == "block":
+            codes[int(m)].append(np.array((el.find("positions").text or "").split(), np.int64))
+        elif el.tag == "positionsBlock":
+            k, m = int(el.get("level")), int(m)
+            base = np.concatenate(codes[m]).reshape(-1, 3)
+            diff = np.array((el.find("code_differences").text or "").split(), np.int64)
+            got = lo + ((base + diff.reshape(-1, 3)) % 65536) * step
+            want = placed.levels[names[m]].positions[k]
+            assert np.all(np.abs(got - want) <= step / 2 + 1e-9)
 
 
 def test_fdp_foreign_deflate_and_nan_payload_survive(fdp_stream):

@@ -11,6 +11,7 @@ the stream's bytes back (another zlib wrote them) its deflated bytes are kept as
 from __future__ import annotations
 
 import os
+import re
 import struct
 import zlib
 from collections.abc import Callable
@@ -19,7 +20,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from facecast.codec.fdp.layout import (
-    BLOCK,
     DEFLATED,
     FIXED,
     LEVEL,
@@ -28,8 +28,10 @@ from facecast.codec.fdp.layout import (
     MESH_COLORS,
     MESH_UV,
     ORIGINS,
+    POSITIONS_TAG,
     STORED,
     TRANSFORM_FIELDS,
+    UNIT_KINDS,
     FdpError,
     Reader,
     index_dtype,
@@ -97,9 +99,15 @@ class Group:
 
 @dataclass(frozen=True)
 class BlockKind:
-    """One kind of block: its element's tag and the fields of its body, in order."""
+    """One kind of unit after the definitions: its gBSD label, element tag, header struct and
+    header field names, the tag byte that starts it (None: a mesh block), and the fields of its
+    body in order."""
 
+    label: str
     tag: str
+    header: struct.Struct
+    names: tuple[str, ...]
+    lead: int | None
     fields: tuple
 
 
@@ -112,32 +120,62 @@ def _fat_per(scope: dict) -> int:
     return 3 * intervals[key]
 
 
-#: The block kinds of the stream, by the coding byte's meaning: every block is a mesh block.
-BLOCK_KINDS: tuple[BlockKind, ...] = (
-    BlockKind("block", (
-        Scalar("vertices", "I"),
-        Array("positions", "<u2", "vertices", 3),
-        Array("colors", "<u1", "vertices", 3, MESH_COLORS),
-        Array("uv", "<i2", "vertices", 2, MESH_UV),
-        Scalar("indexWidth", "B"),
-        Scalar("triangles", "I"),
-        Array("triangles", "indexWidth", "triangles", 3),
-        Scalar("rowWidth", "B"),
-        Scalar("removals", "I"),
-        Array("removals", "rowWidth", "removals", 2),
-        Scalar("fatEntries", "I"),
-        Group("fat", "fatEntries", (
-            Scalar("table", "H"),
-            Scalar("entry", "H"),
-            Scalar("count", "I"),
-            Scalar("scale", "f"),
-            Array("vertices", "indexWidth", "count"),
-            Array("codes", "<i2", "count", _fat_per),
-        )),
-    )),
-)
+#: The records layout.UNIT_KINDS names by type "record": their fields, in the same terms.
+RECORDS: dict[str, tuple] = {
+    "fat_entry": (
+        Scalar("table", "H"),
+        Scalar("entry", "H"),
+        Scalar("count", "I"),
+        Scalar("scale", "f"),
+        Array("vertices", "index_width", "count"),
+        Array("codes", "<i2", "count", _fat_per),
+    ),
+}
+#: The byte that starts a unit of each kind whose header begins with a ``tag`` field.
+LEADS = {":FDP:Positions": POSITIONS_TAG}
+_CONDITIONS = {"colours": MESH_COLORS, "texture coordinates": MESH_UV}
+_COUNT = re.compile(r"(?:(\d+) )?(\w+)(?: if the mesh has (colours|texture coordinates))?")
+_TYPES = {"u8": ("<u1", "B"), "u16": ("<u2", "H"), "u32": ("<u4", "I"), "i16": ("<i2", "h"),
+          "f32": ("<f4", "f")}
 
-_LIMITS = {"B": (0, 0xFF), "H": (0, 0xFFFF), "I": (0, 0xFFFFFFFF)}
+
+def _body_fields(label: str, body: tuple) -> tuple:
+    """The Scalar/Array/Group fields of a UNIT_KINDS body (name, type, count)."""
+    out = []
+    for name, kind, count in body:
+        if kind == "record":
+            if name not in RECORDS:
+                raise KeyError(f"{label}: no fields for the record {name!r} (ttx.fdp.RECORDS)")
+            out.append(Group(name, count, RECORDS[name]))
+            continue
+        width = re.fullmatch(r"u<(\w+)>", kind)
+        if count == "1":
+            if kind not in _TYPES:
+                raise KeyError(f"{label}: the scalar {name!r} of type {kind!r}")
+            out.append(Scalar(name, _TYPES[kind][1]))
+            continue
+        match = _COUNT.fullmatch(count)
+        if match is None or (width is None and kind not in _TYPES):
+            raise KeyError(f"{label}: the array {name!r} ({kind}, {count!r})")
+        per, of, cond = match.groups()
+        out.append(Array(name, width.group(1) if width else _TYPES[kind][0], of,
+                         int(per or 1), _CONDITIONS.get(cond, 0)))
+    return tuple(out)
+
+
+def _tag(label: str) -> str:
+    tail = label.rsplit(":", 1)[-1]
+    return "block" if tail == "Block" else tail[0].lower() + tail[1:] + "Block"
+
+
+#: The kinds of unit after the definitions, built from layout.UNIT_KINDS (the one table of
+#: the format's blocks): a new kind there is dumped and compiled with no change here.
+BLOCK_KINDS: tuple[BlockKind, ...] = tuple(
+    BlockKind(label, _tag(label), header, tuple(names), LEADS.get(label),
+              _body_fields(label, body))
+    for label, (_marker, header, names, body) in UNIT_KINDS.items())
+
+_LIMITS = {"B": (0, 0xFF), "H": (0, 0xFFFF), "I": (0, 0xFFFFFFFF), "h": (-0x8000, 0x7FFF)}
 
 
 def _dtype(spec: str, scope: dict) -> np.dtype:
@@ -254,40 +292,48 @@ def fdp_root(data: bytes, path: str | os.PathLike | None = None) -> Element:
     end = r.pos + 4 + r.u32("the length of the definitions")
     defs = new(root, "definitions", offset=at)
     context = _dump_definitions(r, end, defs, n_meshes)
-    kind = BLOCK_KINDS[0]
+    plain = next(k for k in BLOCK_KINDS if k.lead is None)
     while r.pos < r.end:
         at = r.pos
-        level, mesh, coding, length = r.unpack(BLOCK, "a block header")
-        body_at = r.need(length, f"block L{level} M{mesh}")
+        kind = next((k for k in BLOCK_KINDS if k.lead == r.data[at]), plain)
+        head = dict(zip(kind.names, r.unpack(kind.header, f"the header of a unit ({kind.label})"),
+                        strict=True))
+        level, mesh, coding, length = (head.get(n, 0) for n in ("level", "mesh", "coding",
+                                                                 "length"))
+        where = f"{kind.tag} L{level} M{mesh}"
+        body_at = r.need(length, where)
         raw = data[body_at:body_at + length]
-        el = new(root, kind.tag, offset=at, level=level, mesh=mesh, coding=CODINGS[coding])
+        if coding not in CODINGS:
+            raise r.error(f"{where}: unknown coding {coding}", at)
+        el = new(root, kind.tag, offset=at)
+        for name in kind.names:
+            if name not in ("tag", "length"):
+                el.set(name, CODINGS[coding] if name == "coding" else str(head[name]))
         if coding == DEFLATED:
             inflater = zlib.decompressobj()
             try:
                 body = inflater.decompress(raw, MAX_INFLATED)
             except zlib.error as exc:
-                raise r.error(f"block L{level} M{mesh}: its deflated body is damaged ({exc})",
-                              at) from None
+                raise r.error(f"{where}: its deflated body is damaged ({exc})", at) from None
             if inflater.unconsumed_tail or not inflater.eof or inflater.unused_data:
-                raise r.error(f"block L{level} M{mesh}: its deflated body is incomplete, too "
-                              "large or followed by other bytes", at)
+                raise r.error(f"{where}: its deflated body is incomplete, too large or "
+                              "followed by other bytes", at)
             b = Reader(body, path)
         else:
             b = Reader(data, path, body_at, body_at + length)
         if mesh >= n_meshes:
-            raise r.error(f"block L{level} M{mesh} names mesh {mesh}", at)
+            raise r.error(f"{where} names mesh {mesh}", at)
         scope = {"context": {"flags": context["flags"][mesh], "intervals":
                              context["intervals"]}, "outer": None}
         try:
-            _dump_fields(b, kind.fields, el, scope, f"block L{level} M{mesh}")
+            _dump_fields(b, kind.fields, el, scope, where)
         except FdpError as exc:
             if coding != DEFLATED:
                 raise
             raise FdpError(f"{exc.message} (byte {exc.offset} of the inflated body)", path,
                            offset=at) from None
         if b.pos != b.end:
-            raise r.error(f"block L{level} M{mesh} has {b.end - b.pos} bytes after its data",
-                          at)
+            raise r.error(f"{where} has {b.end - b.pos} bytes after its data", at)
         if coding == DEFLATED and zlib.compress(body, DEFLATE_LEVEL) != raw:
             new(el, "deflated").text = hex_bytes(raw)  # another zlib's bytes, kept
     return root
@@ -478,7 +524,6 @@ def compile_fdp(root: Element, path: str | os.PathLike | None = None) -> bytes:
     for el in kids[3:]:
         kind = kinds[el.tag]
         mesh = attr_int(el, "mesh", path, 0, 255)
-        level = attr_int(el, "level", path, 0, 255)
         coding = el.get("coding")
         if coding not in CODINGS.values():
             raise fail(el, path, f"<{el.tag}> coding={coding!r}: expected "
@@ -505,6 +550,16 @@ def compile_fdp(root: Element, path: str | os.PathLike | None = None) -> bytes:
                     same = False
                 if not same:
                     raise fail(kept, path, "<deflated> does not inflate to the block's fields")
-        out += BLOCK.pack(level, mesh, code, len(packed)) + packed
+        values = []
+        for name, fmt in zip(kind.names, kind.header.format.lstrip("<>=!@"), strict=True):
+            if name == "tag":
+                values.append(kind.lead)
+            elif name == "length":
+                values.append(len(packed))
+            elif name == "coding":
+                values.append(code)
+            else:
+                values.append(attr_int(el, name, path, *_LIMITS[fmt]))
+        out += kind.header.pack(*values) + packed
     return bytes(out)
 
