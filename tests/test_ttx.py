@@ -15,6 +15,7 @@ from lxml import etree
 from facecast.cli import main
 from facecast.codec.fap_text import read_fap
 from facecast.codec.fba import decode_fba, encode_fba, encode_scalable
+from facecast.codec.fba.scalable.layout import read_unit_header
 from facecast.codec.fdp import write_fdp
 from facecast.codec.fdp.layout import BLOCK, LEVEL, MAGIC, UNIT_KINDS
 from facecast.codec.ttx import TtxError, compile_ttx, dump_ttx, schema
@@ -243,12 +244,65 @@ def test_fba_encoder_streams_round_trip(sequence, options):
     assert b"raw=" not in round_trip(data, "fba")
 
 
-def test_fba_scalable_container_round_trips(sequence):
-    data = encode_scalable(sequence, segment_frames=40)[0]
-    xml = round_trip(data, "fba")
-    root = etree.fromstring(xml)
+@pytest.mark.parametrize("options", [{}, {"coding": "dct", "fap_quant": 3, "segment_frames": 20},
+                                     {"temporal": False, "segment_frames": 33}],
+                         ids=["arith-temporal", "dct", "one-temporal-layer"])
+def test_fba_scalable_units_round_trip_as_symbols(sequence, options):
+    seq = sequence
+    mask = seq.mask.copy()
+    fap = int(np.flatnonzero(mask[0][2:])[0]) + 2
+    mask[::3, fap] = False  # a FAP whose presence varies inside the units
+    seq = type(seq)(np.where(mask, seq.values, 0.0), mask, seq.fps, seq.name,
+                    visemes=seq.visemes, expressions=seq.expressions)
+    data = encode_scalable(seq, **options)[0]
+    root = etree.fromstring(round_trip(data, "fba"))
     assert root.get("layout") == "scalable"
     assert len(root.findall("layer")) == int(root.find("header").get("nLayers"))
+    units = root.findall("unit")
+    assert units and all(len(u) for u in units)  # every unit as symbols, none kept as hex
+    assert any(u.get("varies") == "1" for u in units)
+    if options.get("coding") != "dct":
+        # A base unit's channel: its intra level, then each delta added (DPCM), times QP x q.
+        q = int(root.find("header").get("fapQuant"))
+        seg = int(root.find("header").get("segmentFrames"))
+        n_t = int(root.find("header").get("nTemporal"))
+        decoded = decode_fba(data)
+        layer_of = {i: lay for i, lay in enumerate(root.findall("layer"))}
+        idents = {int(lay.get("region")) * 8 + int(lay.get("level")) * 2
+                  + int(lay.get("temporal")): lay for lay in layer_of.values()}
+        checked = 0
+        for u in units:
+            if idents[int(u.get("layer"))].get("temporal") != "0" or u.get("varies") != "0":
+                continue
+            rows = np.arange(int(u.get("segment")) * seg, min(decoded.n_frames,
+                             (int(u.get("segment")) + 1) * seg), n_t)
+            for ch in u.findall("channel"):
+                c = int(ch.get("c"))
+                if c >= 68:
+                    continue
+                deltas = np.array((ch.text or "").split(), np.int64)
+                col = int(ch.get("intra").split()[0]) + np.concatenate(([0], np.cumsum(deltas)))
+                assert np.array_equal(col * QUANT_STEPS[c] * q, decoded.values[rows, c])
+                checked += 1
+        assert checked
+
+
+def test_a_scalable_unit_kept_as_hex_compiles_to_its_bytes(sequence):
+    data = encode_scalable(sequence, segment_frames=40)[0]
+    root = fba_root(data)
+    unit = root.find("unit")
+    start = int(unit.get("offset"))
+    first = etree.fromstring(dump_ttx(data)).find("unit")
+    assert first is not None
+    for c in list(unit):
+        unit.remove(c)
+    for name in ("varies", "usesBase"):
+        del unit.attrib[name]
+    framing = read_unit_header(data, start, None)
+    unit.set("length", str(framing.length))
+    unit.text = data[framing.body:framing.end].hex()
+    back, _ = compile_ttx(etree.tostring(root))
+    assert back == data
 
 
 def test_an_edited_value_is_coded_again(anger, tmp_path):

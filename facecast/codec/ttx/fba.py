@@ -37,6 +37,7 @@ from facecast.codec.fba.syntax import (
     PLANE_START_CODES,
     weight_max,
 )
+from facecast.codec.ttx.fba_scalable import ScalableUnits, compile_unit
 from facecast.codec.ttx.xmlio import (
     TTX_VERSION,
     Element,
@@ -44,6 +45,7 @@ from facecast.codec.ttx.xmlio import (
     children,
     fail,
     hex_bytes,
+    holder,
     ints_text,
     new,
     read_hex,
@@ -328,6 +330,7 @@ def _scalable_root(data: bytes, path) -> Element:
         new(root, "layer", offset=at, region=code, level=level, temporal=temporal,
             coding=coding)
         at += Layer.SIZE
+    units = ScalableUnits(data, path)
     while at < len(data):
         start = at
         segment, at = read_leb128(data, at + 1, "segment", path)
@@ -335,12 +338,13 @@ def _scalable_root(data: bytes, path) -> Element:
         if at + length > len(data):
             raise BitstreamError(f"a unit is truncated: {length} bytes announced, "
                                  f"{len(data) - at} left", path, offset=start)
-        unit = new(root, "unit", offset=start, layer=data[start], segment=segment,
-                   length=length)
+        unit = new(root, "unit", offset=start, layer=data[start], segment=segment)
         framing = data[start + 1:at]
         if framing != leb128(segment) + leb128(length):
             unit.set("framing", framing.hex())  # LEB128 numbers longer than they need be
-        unit.text = hex_bytes(data[at:at + length])
+        units.unit(start, unit)
+        if unit.text:  # kept as bytes
+            unit.set("length", str(length))
         at += length
     return root
 
@@ -550,10 +554,8 @@ class _Compiler:
                                ctx.totals, coded)
             if seg.get("raw") is not None:
                 nbits = attr_int(seg, "rawBits", path, 0, 1 << 30)
-                holder = new(None, "raw")
-                holder.text = seg.get("raw")
-                holder.sourceline = seg.sourceline
-                raw = np.unpackbits(np.frombuffer(read_hex(holder, path, "raw"), np.uint8))
+                raw = np.unpackbits(np.frombuffer(
+                    read_hex(holder(seg, seg.get("raw")), path, f"<{tag}> raw"), np.uint8))
                 if len(raw) < nbits:
                     raise fail(seg, path, f"<{tag}> raw holds {len(raw)} bits; rawBits="
                                f"{nbits}")
@@ -625,17 +627,16 @@ def _compile_scalable(root: Element, path) -> bytes:
         out += bytes(attr_int(lay, name, path, 0, 255)
                      for name in ("region", "level", "temporal", "coding"))
     for unit in units:
-        body = read_hex(unit, path)
+        symbolic = len(unit) > 0
+        body = compile_unit(unit, path) if symbolic else read_hex(unit, path)
         segment = attr_int(unit, "segment", path, 0, (1 << 35) - 1)
-        length = attr_int(unit, "length", path, 0, (1 << 35) - 1)
-        if length != len(body):
-            raise fail(unit, path, f"<unit> length={length} and {len(body)} bytes of body")
+        length = len(body)
+        if not symbolic and attr_int(unit, "length", path, 0, (1 << 35) - 1) != length:
+            raise fail(unit, path, f"<unit> length={unit.get('length')} and {length} bytes of "
+                       "body")
         framing = leb128(segment) + leb128(length)
         if unit.get("framing") is not None:
-            holder = new(None, "framing")
-            holder.text = unit.get("framing")
-            holder.sourceline = unit.sourceline
-            framing = read_hex(holder, path, "<unit> framing")
+            framing = read_hex(holder(unit, unit.get("framing")), path, "<unit> framing")
             try:
                 seg2, at = read_leb128(framing, 0, "segment", path)
                 len2, at = read_leb128(framing, at, "length", path)

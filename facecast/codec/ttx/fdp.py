@@ -48,6 +48,7 @@ from facecast.codec.ttx.xmlio import (
     f32_text,
     fail,
     hex_bytes,
+    holder,
     ints_text,
     new,
     read_floats,
@@ -408,10 +409,7 @@ def _text(value: str, width: int, el: Element, path) -> bytes:
 
 
 def _floats_attr(el: Element, name: str, path, n: int) -> np.ndarray:
-    holder = new(None, el.tag)
-    holder.text = el.get(name) or ""
-    holder.sourceline = el.sourceline
-    return read_floats(holder, path, n, f"<{el.tag}> {name}")
+    return read_floats(holder(el, el.get(name)), path, n, f"<{el.tag}> {name}")
 
 
 def _compile_definitions(defs: Element, path, n_meshes: int) -> tuple[bytes, dict]:

@@ -12,7 +12,7 @@ from lxml import etree
 from facecast.errors import FileLocatedError
 
 __all__ = ["TTX_VERSION", "TtxError", "Element", "attr_float", "attr_int", "child", "children",
-           "f32_text", "hex_bytes", "ints_text", "new", "parse_f32", "read_ints",
+           "f32_text", "hex_bytes", "holder", "ints_text", "new", "parse_f32", "read_ints",
            "read_floats", "serialise"]
 
 #: The version of the XML layout itself (the root's ``ttx`` attribute).
@@ -69,6 +69,15 @@ def hex_bytes(data: bytes) -> str:
     """Bytes as hex, 32 to a line."""
     h = bytes(data).hex()
     return "\n".join(h[i:i + 64] for i in range(0, len(h), 64))
+
+
+def holder(el: Element, text: str | None, tag: str | None = None) -> Element:
+    """A detached element holding ``text`` at ``el``'s line (to read an attribute's words)."""
+    h = etree.Element(tag or el.tag)
+    h.text = text or ""
+    if el.sourceline is not None:
+        h.sourceline = el.sourceline
+    return h
 
 
 def where(el: Element) -> str:
