@@ -12,8 +12,8 @@ from lxml import etree
 from facecast.errors import FileLocatedError
 
 __all__ = ["TTX_VERSION", "TtxError", "Element", "attr_float", "attr_int", "child", "children",
-           "f32_text", "hex_bytes", "holder", "ints_text", "new", "parse_f32", "read_ints",
-           "read_floats", "serialise"]
+           "f32_text", "fail", "hex_bytes", "holder", "ints_text", "new", "parse_f32",
+           "read_floats", "read_hex", "read_ints", "serialise", "where"]
 
 #: The version of the XML layout itself (the root's ``ttx`` attribute).
 TTX_VERSION = 1
