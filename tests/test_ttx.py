@@ -21,6 +21,7 @@ from facecast.codec.fdp.layout import BLOCK, LEVEL, MAGIC, UNIT_KINDS
 from facecast.codec.ttx import TtxError, compile_ttx, dump_ttx, schema
 from facecast.codec.ttx.fba import fba_root
 from facecast.codec.ttx.fdp import BLOCK_KINDS, Array, Group, Scalar, fdp_root
+from facecast.errors import FacecastError
 from facecast.mpeg4.faps import QUANT_STEPS
 from facecast.xml_safety import schema_errors
 from tests.conftest import REPO, SHARED, shared_path
@@ -420,3 +421,35 @@ def test_malformed_ttx_is_one_line_exit_2_nothing_written(tmp_path, anger_xml, f
         with pytest.raises(TtxError) as info:
             compile_ttx(text.encode(), "bad.ttx")
         assert info.value.line is not None, name
+
+
+@pytest.mark.parametrize("path", VECTORS[:2] + OWN_VECTORS[:3], ids=[p.name for p in VECTORS[:2]
+                                                                     + OWN_VECTORS[:3]])
+def test_damaged_streams_are_an_error_or_round_trip(path):
+    """A stream cut short or with a bit flipped is dumped exactly (when it is still a stream)
+    or refused with facecast's error naming the file; never another exception."""
+    data = path.read_bytes()
+    rng = np.random.default_rng(5)
+    cases = [data[:c] for c in (1, 4, 16, len(data) // 3, len(data) // 2, len(data) - 1)]
+    for at in rng.integers(0, len(data), 12):
+        flipped = bytearray(data)
+        flipped[at] ^= 1 << int(rng.integers(8))
+        cases.append(bytes(flipped))
+    for case in cases:
+        try:
+            xml = dump_ttx(case, path.name)
+        except FacecastError as exc:
+            assert path.name in str(exc)
+            continue
+        assert compile_ttx(xml)[0] == case
+
+
+def test_a_ttx_cut_short_is_an_error_naming_the_file(anger_xml, tmp_path, capsys):
+    data = anger_xml.encode()
+    for cut in (1, 9, 60, len(data) // 2, len(data) - 3):
+        target = tmp_path / "cut.ttx"
+        target.write_bytes(data[:cut])
+        capsys.readouterr()
+        assert main(["info", str(target)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"facecast: error: {target}") and len(err.splitlines()) == 1
