@@ -38,6 +38,7 @@ def files(tmp_path_factory) -> dict[str, Path]:
     write_streams(d, triangles=1000, frames=20)  # face.fdp, anim.fba, gBSDs and AQoS
     assert main(["package", str(d / "face.fdp"), str(d / "anim.fba"), "-o",
                  str(d / "talk.didl.xml"), "-q"]) == 0
+    assert main(["ttx", str(d / "face.fdp"), "-o", str(d / "face.ttx"), "-q"]) == 0
     from importlib import resources
 
     ued = resources.files("facecast.schemas").joinpath("ued", "pda.xml").read_bytes()
@@ -45,7 +46,7 @@ def files(tmp_path_factory) -> dict[str, Path]:
     out = {"fap": d / "a.fap", "fba arithmetic": d / "arith.fba", "fba dct": d / "dct.fba",
            "fba scalable": d / "scal.fba", "gbsd": d / "scal.gbsd.xml",
            "aqos": d / "scal.aqos.xml", "face": d / "face.xml", "fdp": d / "face.fdp",
-           "didl": d / "talk.didl.xml", "ued": d / "pda.ued.xml"}
+           "didl": d / "talk.didl.xml", "ued": d / "pda.ued.xml", "ttx": d / "face.ttx"}
     for name in ("anger-q1.fba", "joy-q4-i25-planecodes.fba"):  # another encoder's streams
         if (SHARED / "fba" / name).is_file():
             shutil.copy(SHARED / "fba" / name, d / name)
@@ -59,7 +60,7 @@ def _cuts(size: int) -> list[int]:
 
 
 @pytest.mark.parametrize("kind", ["fap", "fba arithmetic", "fba dct", "fba scalable", "gbsd",
-                                  "aqos", "face", "fdp", "didl", "ued",
+                                  "aqos", "face", "fdp", "didl", "ued", "ttx",
                                   "conformance anger-q1.fba",
                                   "conformance joy-q4-i25-planecodes.fba"])
 def test_a_file_cut_short_is_an_error_or_a_smaller_file(files, tmp_path, capsys, kind):
