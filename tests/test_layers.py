@@ -22,7 +22,7 @@ RANKS: dict[str, int] = {
     "animation": 4,
     "geometry": 5,
     "adaptation": 6, "player": 6, "capture": 6, "synthesis": 6, "interop": 6,
-    "batch": 7,
+    "batch": 7, "web": 7,
     "cli": 8,
     "__main__": 9,
 }

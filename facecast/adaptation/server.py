@@ -124,8 +124,9 @@ if TYPE_CHECKING:
 # aiohttp and the engine (numpy, scipy, lxml) are imported where they are used, so that
 # importing this module (for the serve command) costs little.
 
-__all__ = ["ENGINE_LOCK", "ITEM_NAME", "ContentRoot", "app_stats", "attribute_number",
-           "interface", "make_app", "serve", "valid_name"]
+__all__ = ["ENGINE_LOCK", "ITEM_NAME", "AdaptedItem", "ContentRoot", "HTTPProblem",
+           "adapted_item", "app_stats", "attribute_number", "interface", "make_app", "serve",
+           "serve_app", "valid_name"]
 
 log = logging.getLogger("facecast.server")
 
@@ -934,6 +935,57 @@ def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
     return app
 
 
+#: The error a route answers with a status and a JSON message (``{"error": message}``): the
+#: middleware of make_app's application words it, also for routes other rooms add to it.
+HTTPProblem = _HTTPProblem
+
+
+@dataclass(frozen=True)
+class AdaptedItem:
+    """An item adapted to a shipped device profile by the server's own path."""
+
+    name: str
+    kind: str                # "stream" (NAME.fba) or "didl" (a Digital Item)
+    profile: str
+    bitstream: bytes         # the adapted FAP stream (a Digital Item's animation)
+    gbsd: bytes              # its gBSD
+    face: bytes | None       # a Digital Item's face (.fdp) at the chosen mesh level
+    decision: dict[str, str]  # what X-Facecast-Decision says (level per region, fps, ...)
+    decision_header: str     # that header's compact JSON
+    cache_hit: bool
+    listing: dict            # the item's entry in GET /items (frames, fps, duration, ...)
+
+
+async def adapted_item(app: web.Application, name: str, profile: str, *,
+                       loa: str | None = None, fps: str | None = None) -> AdaptedItem:
+    """An item adapted to a device profile through the server's item and variant caches,
+    worker pool and timeout, as ``GET /items/NAME?context=PROFILE`` adapts it (loa= and fps=
+    as that query words them). Problems raise HTTPProblem (404 unknown item, 400 unknown
+    profile or bad loa/fps, 503 timeout), or a FacecastError for a bad item (400)."""
+    from facecast.adaptation.context import PROFILES
+
+    state = app[_app_key()]
+    if not valid_name(name):
+        raise _HTTPProblem(404, f"no item called {name[:64]!r}")
+    state.files(name)
+    if profile not in PROFILES:
+        raise _HTTPProblem(400, f"unknown device profile {profile[:64]!r}: the known "
+                           f"profiles are {', '.join(PROFILES)}")
+    loa_value, loa_key = _parse_loa(loa) if loa is not None else (None, "")
+    fps_value = _parse_fps(fps) if fps is not None else None
+    req = _Request(profile, "profile:" + profile, loa_value, loa_key, fps_value)
+    try:
+        async with asyncio.timeout(state.timeout):
+            item = await state.item(name)
+            variant, hit = await state.variant(item, req)
+    except TimeoutError:
+        raise _HTTPProblem(503, f"the adaptation took longer than {state.timeout:g} s; try "
+                           "again later") from None
+    return AdaptedItem(name, "didl" if isinstance(item, DidlItem) else "stream", profile,
+                       variant.bitstream, variant.gbsd, variant.face,
+                       json.loads(variant.decision), variant.decision, hit, item.listing())
+
+
 def app_stats(app: web.Application) -> dict[str, int]:
     """Counters of a running app: variants computed, cached, items loaded."""
     state = app[_app_key()]
@@ -983,7 +1035,13 @@ def serve(root: str | os.PathLike, host: str = "127.0.0.1", port: int = 8080, *,
           on_ready: Callable[[str], None] | None = None, **limits) -> None:
     """Serve a content root until Ctrl-C (or SIGTERM); ``on_ready`` gets the URL once the
     server listens. ``limits`` are make_app's keywords."""
-    app = make_app(Path(root), **limits)
+    serve_app(make_app(Path(root), **limits), host, port, on_ready=on_ready)
+
+
+def serve_app(app: web.Application, host: str = "127.0.0.1", port: int = 8080, *,
+              on_ready: Callable[[str], None] | None = None) -> None:
+    """Serve an application made by make_app (or one that adds routes to it) until Ctrl-C
+    (or SIGTERM); ``on_ready`` gets the URL once the server listens."""
     try:
         asyncio.run(_serve(app, host, port, on_ready))
     except KeyboardInterrupt:

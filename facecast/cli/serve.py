@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
+from facecast.cli.common import face_with_tables
 from facecast.errors import FacecastError
 
 
@@ -14,14 +15,16 @@ def _ready(url: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Serve the items of a folder, adapted to each client's context."""
-    from facecast.adaptation.server import serve
+    from facecast.web.app import serve
 
     if not 0 <= args.port <= 65535:
         raise FacecastError(f"--port {args.port}: use 0..65535")
     if not logging.getLogger().handlers:
         logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    serve(args.root, host=args.host, port=args.port, on_ready=_ready, max_body=args.max_body,
-          timeout=args.timeout, cache_items=args.cache_items, workers=args.workers)
+    face = face_with_tables(args.face) if args.face else None
+    serve(args.root, host=args.host, port=args.port, on_ready=_ready, face=face,
+          max_body=args.max_body, timeout=args.timeout, cache_items=args.cache_items,
+          workers=args.workers)
     print("facecast: server stopped", flush=True)
     return 0
 
@@ -31,7 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="serve content items adapted to each client (HTTP)",
                        description="Serve the scalable streams of a folder (NAME.fba, "
                        "NAME.gbsd.xml, optional NAME.aqos.xml) over HTTP, adapted by the "
-                       "MPEG-21 DIA engine to each client's device profile or UED.")
+                       "MPEG-21 DIA engine to each client's device profile or UED; /player is "
+                       "a browser player of them (glTF with three.js, or animated SVG).")
     p.add_argument("--root", required=True, metavar="DIR", help="the content folder")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default "
                    "127.0.0.1)")
@@ -44,4 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="adapted variants kept in memory (default 64; 0: none)")
     p.add_argument("--workers", type=int, default=2, metavar="N",
                    help="adaptation threads (default 2)")
+    p.add_argument("--face", metavar="FACE", help="the face the player shows FAP-stream items "
+                   "on (a face definition or .fdp; default: the built-in face at 2,000 "
+                   "triangles); Digital Items bring their own")
     p.set_defaults(func=run)

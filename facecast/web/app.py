@@ -1,0 +1,266 @@
+"""The adaptation server with the browser player: ``make_app(root)`` is the server's
+application (facecast.adaptation.server.make_app, every route and limit of it) plus these
+routes (every error JSON ``{"error": message}``, as the server words them):
+
+    ``GET /player``                  the player page (text/html)
+    ``GET /player/static/PATH``      its script, style and three.js (package data; see
+                                     facecast.web.static for what PATH may be)
+    ``GET /player/profiles``         the device profiles: name, rendering modes, display,
+                                     what the page plays for each (gltf or svg)
+    ``GET /items/{name}/decision?profile=P[&loa=...][&fps=...]``
+                                     what the decision chose (JSON, views.decision_json)
+    ``GET /items/{name}/gltf?profile=P...``  the adapted item as a .glb (model/gltf-binary)
+    ``GET /items/{name}/svg?profile=P...``   the adapted item as an animated SVG
+
+``profile=`` may also be spelt ``context=`` (the server's word); loa= and fps= are the
+server's overrides. Each item is adapted by the server's own path (server.adapted_item: its
+caches, worker pool and timeout), then decoded and exported here in this app's own worker
+threads; the glTF and SVG of an adapted variant are kept in an LRU of ``cache_items``
+entries keyed by what they are made of (the variant's bytes), so a changed item is made
+anew. The glTF and SVG answers carry the server's ``X-Facecast-Decision`` header.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hashlib
+import os
+from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
+from functools import cache
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from facecast.adaptation import server
+from facecast.extras import require
+from facecast.web import static, views
+
+if TYPE_CHECKING:
+    from aiohttp import web
+
+    from facecast.model.face_model import FaceModel
+
+__all__ = ["make_app", "profiles_json", "serve"]
+
+_QUERY_KEYS = ("profile", "context", "loa", "fps")
+_MAX_QUERY_VALUE = 256
+
+
+@cache
+def _key() -> web.AppKey:
+    web = require("aiohttp.web")
+
+    return web.AppKey("facecast_player_state", _Player)
+
+
+class _Player:
+    """The player routes' state: the face of FAP-stream items, made things, the pool."""
+
+    def __init__(self, face: FaceModel | None, timeout: float, cache_items: int,
+                 workers: int) -> None:
+        self.face = face
+        self.timeout = timeout
+        self.cache_items = cache_items
+        self.workers = workers
+        self.pool: ThreadPoolExecutor | None = None
+        self.made: OrderedDict[tuple, object] = OrderedDict()
+        self.in_flight: dict[tuple, asyncio.Future] = {}
+
+    def player_face(self) -> FaceModel:
+        if self.face is None:  # built once, in a worker thread
+            self.face = views.default_player_face()
+        return self.face
+
+    async def make(self, key: tuple, fn, *args):
+        """fn(*args) in a worker thread, made once per key and kept in the LRU."""
+        found = self.made.get(key)
+        if found is not None:
+            self.made.move_to_end(key)
+            return found
+        fut = self.in_flight.get(key)
+        if fut is None:
+            if self.pool is None:
+                raise RuntimeError("the player is not started")
+            fut = asyncio.get_running_loop().run_in_executor(self.pool, fn, *args)
+            self.in_flight[key] = fut
+            fut.add_done_callback(lambda f, key=key: self._done(key, f))
+        return await asyncio.shield(fut)
+
+    def _done(self, key: tuple, fut: asyncio.Future) -> None:
+        self.in_flight.pop(key, None)
+        if fut.cancelled() or fut.exception() is not None or self.cache_items <= 0:
+            return
+        self.made[key] = fut.result()
+        while len(self.made) > self.cache_items:
+            self.made.popitem(last=False)
+
+
+def _query(request: web.Request) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for key, value in request.query.items():
+        if key not in _QUERY_KEYS:
+            raise server.HTTPProblem(400, f"unknown query parameter {key[:40]!r}: use "
+                                     "profile, loa, fps")
+        if key in out:
+            raise server.HTTPProblem(400, f"the query parameter {key} is given twice")
+        if len(value) > _MAX_QUERY_VALUE or not value.isprintable():
+            raise server.HTTPProblem(400, f"{key}= is longer than {_MAX_QUERY_VALUE} "
+                                     "characters or holds control characters")
+        out[key] = value
+    if "profile" in out and "context" in out:
+        raise server.HTTPProblem(400, "give profile= or context=, not both")
+    if "context" in out:
+        out["profile"] = out.pop("context")
+    if "profile" not in out:
+        from facecast.adaptation.context import PROFILES
+
+        raise server.HTTPProblem(400, f"give profile=PROFILE ({', '.join(PROFILES)})")
+    return out
+
+
+async def _prepared(request: web.Request):
+    """The adapted item of a request, its context and what it shows (face, animation)."""
+    from facecast.adaptation.context import read_context
+
+    player: _Player = request.app[_key()]
+    query = _query(request)
+    adapted = await server.adapted_item(request.app, request.match_info["name"],
+                                        query["profile"], loa=query.get("loa"),
+                                        fps=query.get("fps"))
+    context = read_context(adapted.profile)
+    digest = hashlib.sha256(adapted.bitstream)
+    if adapted.face is not None:
+        digest.update(adapted.face)
+    made_of = (adapted.name, digest.hexdigest())
+
+    def shown():
+        return views.shown(adapted, player.player_face())
+
+    try:
+        async with asyncio.timeout(player.timeout):
+            item = await player.make(("shown", *made_of), shown)
+    except TimeoutError:
+        raise server.HTTPProblem(503, f"decoding the item took longer than "
+                                 f"{player.timeout:g} s; try again later") from None
+    return player, adapted, context, item, made_of
+
+
+def _headers(adapted) -> dict[str, str]:
+    return {"X-Facecast-Decision": adapted.decision_header,
+            "X-Facecast-Cache": "hit" if adapted.cache_hit else "miss",
+            "Cache-Control": "no-store", "X-Content-Type-Options": "nosniff"}
+
+
+async def _decision(request: web.Request) -> web.Response:
+    web = require("aiohttp.web")
+
+    _player, adapted, context, item, _made_of = await _prepared(request)
+    return web.json_response(views.decision_json(adapted, context, item),
+                             headers={"Cache-Control": "no-store"})
+
+
+async def _made(request: web.Request, what: str) -> web.Response:
+    web = require("aiohttp.web")
+
+    player, adapted, _context, item, made_of = await _prepared(request)
+    fn = views.gltf_bytes if what == "gltf" else views.svg_text
+    try:
+        async with asyncio.timeout(player.timeout):
+            body = await player.make((what, *made_of), fn, item)
+    except TimeoutError:
+        raise server.HTTPProblem(503, f"making the {what} took longer than "
+                                 f"{player.timeout:g} s; try again later") from None
+    if what == "gltf":
+        return web.Response(body=body, content_type="model/gltf-binary",
+                            headers=_headers(adapted))
+    return web.Response(body=body.encode(), content_type="image/svg+xml",
+                        headers=_headers(adapted))
+
+
+async def _gltf(request: web.Request) -> web.Response:
+    return await _made(request, "gltf")
+
+
+async def _svg(request: web.Request) -> web.Response:
+    return await _made(request, "svg")
+
+
+async def _page(request: web.Request) -> web.Response:
+    return _file(static.PAGE)
+
+
+async def _static(request: web.Request) -> web.Response:
+    return _file(request.match_info["path"])
+
+
+def _file(path: str) -> web.Response:
+    web = require("aiohttp.web")
+
+    found = static.static_file(path)
+    if found is None:
+        raise server.HTTPProblem(404, f"no player file {path[:80]!r}")
+    data, kind = found
+    mime, _, charset = kind.partition("; charset=")
+    return web.Response(body=data, content_type=mime, charset=charset or None,
+                        headers={"X-Content-Type-Options": "nosniff",
+                                 "Cache-Control": "no-cache"})
+
+
+def profiles_json() -> list[dict]:
+    """The shipped device profiles as the page lists them."""
+    from facecast.adaptation.context import PROFILES, read_context
+
+    out = []
+    for name in PROFILES:
+        context = read_context(name)
+        out.append({"name": name, "rendering": sorted(context.rendering),
+                    "display": list(context.display) if context.display else None,
+                    "processing_class": context.processing_class,
+                    "bandwidth": context.bandwidth if context.bandwidth != float("inf")
+                    else None,
+                    "player": views.player_kind(context)})
+    return out
+
+
+async def _profiles(request: web.Request) -> web.Response:
+    web = require("aiohttp.web")
+
+    return web.json_response(profiles_json())
+
+
+def make_app(root: Path, *, face: FaceModel | None = None, max_body: int = 256 * 1024,
+             timeout: float = 20.0, cache_items: int = 64, workers: int = 2
+             ) -> web.Application:
+    """The adaptation server's application for a content root, with the player routes;
+    ``face`` (with animation tables) shows the FAP-stream items (None: the default face)."""
+    app = server.make_app(root, max_body=max_body, timeout=timeout, cache_items=cache_items,
+                          workers=workers)
+    player = _Player(face, float(timeout), cache_items, workers)
+    app[_key()] = player
+
+    async def start(_app: web.Application) -> None:
+        player.pool = ThreadPoolExecutor(max_workers=workers,
+                                         thread_name_prefix="facecast-player")
+
+    async def stop(_app: web.Application) -> None:
+        if player.pool is not None:
+            player.pool.shutdown(wait=False, cancel_futures=True)
+            player.pool = None
+
+    app.on_startup.append(start)
+    app.on_cleanup.append(stop)
+    app.router.add_get("/player", _page)
+    app.router.add_get("/player/profiles", _profiles)
+    app.router.add_get("/player/static/{path:.+}", _static)
+    app.router.add_get("/items/{name}/decision", _decision)
+    app.router.add_get("/items/{name}/gltf", _gltf)
+    app.router.add_get("/items/{name}/svg", _svg)
+    return app
+
+
+
+def serve(root: str | os.PathLike, host: str = "127.0.0.1", port: int = 8080, *,
+          on_ready=None, face: FaceModel | None = None, **limits) -> None:
+    """Serve a content root with the player until Ctrl-C (or SIGTERM); ``on_ready`` gets the
+    URL once the server listens. ``limits`` are make_app's keywords."""
+    server.serve_app(make_app(Path(root), face=face, **limits), host, port, on_ready=on_ready)
