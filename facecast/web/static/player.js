@@ -8,7 +8,7 @@
 // pause(), play(). URL parameters item=, profile= pick; t=SECONDS pauses at that time.
 
 import * as THREE from 'three';
-import { GLTFLoader } from '/player/static/three/examples/jsm/loaders/GLTFLoader.js';
+import { GLTFLoader } from '/player/static/three/loaders/GLTFLoader.js';
 
 const $ = (id) => document.getElementById(id);
 const view = $('view');
