@@ -170,7 +170,7 @@ class Chromium:
             raise BrowserError(f"the page raised: {text}")
         return result.get("result", {}).get("value")
 
-    def screenshot(self, clip: tuple[int, int, int, int] | None = None) -> bytes:
+    def screenshot(self, clip: tuple[float, float, float, float] | None = None) -> bytes:
         """A PNG of the page (or of the clip x, y, width, height in CSS pixels)."""
         params: dict = {"format": "png"}
         if clip is not None:
