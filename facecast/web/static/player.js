@@ -5,7 +5,8 @@
 //
 // window.facecastPlayer (for tests and tools): state, ready() (a promise of the current
 // load), pick(item, profile), seek(seconds) (a promise, resolved once that time is drawn),
-// pause(), play(). URL parameters item=, profile= pick; t=SECONDS pauses at that time.
+// pause(), play(); state.time is the time shown in the clip, in seconds. URL parameters
+// item=, profile= pick; t=SECONDS pauses at that time.
 
 import * as THREE from 'three';
 import { GLTFLoader } from '/player/static/three/loaders/GLTFLoader.js';
@@ -24,6 +25,7 @@ let scene = null;
 let camera = null;
 let mixer = null;
 let svg = null;
+let clipLength = 0; // seconds of the glTF's longest clip (the actions loop)
 let current = Promise.resolve(state);
 let token = 0;
 let last = performance.now();
@@ -124,6 +126,7 @@ async function playGltf(d, url, mine) {
   mixer = new THREE.AnimationMixer(gltf.scene);
   for (const clip of gltf.animations) mixer.clipAction(clip).play();
   state.clips = gltf.animations.length;
+  clipLength = Math.max(0, ...gltf.animations.map((c) => c.duration));
   state.meshes = meshes;
 }
 
@@ -143,7 +146,7 @@ function frame() {
   if (mixer && scene) {
     if (state.playing) mixer.update(dt);
     renderer.render(scene, camera);
-    state.time = mixer.time;
+    state.time = clipLength > 0 ? mixer.time % clipLength : mixer.time;
   } else if (svg) {
     state.time = svg.getCurrentTime();
   }
