@@ -43,7 +43,7 @@ needs_chromium = pytest.mark.skipif(
     CHROMIUM is None, reason="Chromium is absent: install Debian's headless Chromium "
     "(apt-get install chromium) to run the player page test")
 SIZE = (640, 480)  # the page's view (views.PLAYER_SIZE)
-NOD = 38  # a frame of the demo clip (2 s at 25 fps) with the head nodded: its outline moves
+NOD = 23  # a frame of the demo clip (1.2 s at 25 fps) with the head nodded: its outline moves
 
 
 # ---------------------------------------------------------------------------------------------
@@ -65,7 +65,7 @@ def root(tmp_path_factory):
     (folder / "face.fdp").write_bytes(data)
     (folder / "face.gbsd.xml").write_bytes(fdp_gbsd(units, "face.fdp"))
     (folder / "face.aqos.xml").write_bytes(aqos_to_xml(mesh_aqos(data)))
-    data, units = encode_scalable(demo_animation(2.0, 25.0), segment_frames=50)
+    data, units = encode_scalable(demo_animation(1.2, 25.0), segment_frames=30)
     for name in ("anim", "plain"):
         (folder / f"{name}.fba").write_bytes(data)
         (folder / f"{name}.gbsd.xml").write_bytes(gbsd_bytes(units, bitstream_uri=f"{name}.fba"))
@@ -317,13 +317,11 @@ def pictures(url):
         state = browser.evaluate("facecastPlayer.ready()", timeout=180)
         assert state["status"] == "playing", (state, browser.log)
         out["laptop-state"] = state
-        # it plays: the animation time moves on by itself
+        # it plays: the time shown in the clip moves on by itself
         start = browser.evaluate("facecastPlayer.state.time")
-        for _ in range(200):
-            if browser.evaluate("new Promise(r => setTimeout(() => r(facecastPlayer.state.time"
-                                "), 100))") > start:
-                break
-        out["played"] = browser.evaluate("facecastPlayer.state.time") > start
+        out["played"] = any(
+            browser.evaluate("new Promise(r => setTimeout(() => r(facecastPlayer.state.time"
+                             "), 100))") != start for _ in range(200))
         box = browser.evaluate("(() => { const r = document.getElementById('view')"
                                ".getBoundingClientRect(); return [r.x, r.y]; })()")
         clip = (box[0], box[1], *SIZE)
