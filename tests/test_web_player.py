@@ -381,3 +381,12 @@ def test_picking_an_svg_profile_shows_the_animated_svg(url, pictures, decisions)
     missing, extra = outline_misses(page, reference)
     assert missing < 0.002 and extra < 0.002, (missing, extra)
 
+
+
+def test_serve_refuses_a_bad_player_face_before_listening(root, tmp_path, capsys):
+    bad = tmp_path / "face.xml"
+    bad.write_text("<not-a-face/>")
+    assert main(["serve", "--root", str(root), "--face", str(bad), "--port", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "face.xml" in err[0], err
+    assert main(["serve", "--root", str(root), "--face", str(tmp_path / "none.xml")]) == 2

@@ -95,6 +95,14 @@ class _Player:
             self.made.popitem(last=False)
 
 
+@cache
+def _profile_context(name: str):
+    """The Context of a shipped device profile (read and validated once per process)."""
+    from facecast.adaptation.context import read_context
+
+    return read_context(name)
+
+
 def _query(request: web.Request) -> dict[str, str]:
     out: dict[str, str] = {}
     for key, value in request.query.items():
@@ -120,14 +128,12 @@ def _query(request: web.Request) -> dict[str, str]:
 
 async def _prepared(request: web.Request):
     """The adapted item of a request, its context and what it shows (face, animation)."""
-    from facecast.adaptation.context import read_context
-
     player: _Player = request.app[_key()]
     query = _query(request)
     adapted = await server.adapted_item(request.app, request.match_info["name"],
                                         query["profile"], loa=query.get("loa"),
                                         fps=query.get("fps"))
-    context = read_context(adapted.profile)
+    context = _profile_context(adapted.profile)
     digest = hashlib.sha256(adapted.bitstream)
     if adapted.face is not None:
         digest.update(adapted.face)
@@ -208,11 +214,11 @@ def _file(path: str) -> web.Response:
 
 def profiles_json() -> list[dict]:
     """The shipped device profiles as the page lists them."""
-    from facecast.adaptation.context import PROFILES, read_context
+    from facecast.adaptation.context import PROFILES
 
     out = []
     for name in PROFILES:
-        context = read_context(name)
+        context = _profile_context(name)
         out.append({"name": name, "rendering": sorted(context.rendering),
                     "display": list(context.display) if context.display else None,
                     "processing_class": context.processing_class,
