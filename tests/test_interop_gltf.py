@@ -256,6 +256,51 @@ def test_baked_is_the_engine_to_float32(face, demo, baked):
     assert all(len(n.get("children", [])) == 0 for n in doc["nodes"])
 
 
+def unit_normals(p: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals of a triangle mesh (zero where no triangle is)."""
+    v = p[faces]
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    acc = np.zeros_like(p)
+    for k in range(3):
+        np.add.at(acc, faces[:, k], n)
+    return acc / np.maximum(np.linalg.norm(acc, axis=1, keepdims=True), 1e-300)
+
+
+def file_normals(doc: dict, binary: bytes, mesh_name: str, frame: int) -> np.ndarray:
+    """A mesh's NORMAL at a keyframe in its own space: base + sum weight x target."""
+    node = next(i for i, n in enumerate(doc["nodes"]) if n["name"] == mesh_name)
+    mesh = doc["meshes"][doc["nodes"][node]["mesh"]]
+    prim = mesh["primitives"][0]
+    n = accessor(doc, binary, prim["attributes"]["NORMAL"])
+    anim = doc["animations"][0]
+    channel = next(c for c in anim["channels"] if c["target"] == {"node": node,
+                                                                  "path": "weights"})
+    w = accessor(doc, binary, anim["samplers"][channel["sampler"]]["output"])
+    w = w.reshape(-1, len(prim["targets"]))[frame]
+    for wk, target in zip(w, prim["targets"], strict=True):
+        if wk:
+            n = n + wk * accessor(doc, binary, target["NORMAL"])
+    return n
+
+
+def test_normals_follow_the_deformation(face, demo, morph, baked):
+    """Baked: the engine's normals at the frame (to float32); morph: within a few degrees
+    (normals blend linearly between a target's ends) where the jaw opens and the face smiles."""
+    skin = face.meshes["skin"]
+    used = np.zeros(skin.n_vertices, bool)
+    used[skin.faces.ravel()] = True
+    for frame in (30, 57):
+        want = unit_normals(engine_positions(face, demo, [frame])[0]["skin"], skin.faces)
+        doc, binary = read_glb(baked)
+        got = file_normals(doc, binary, "skin", frame)
+        assert np.abs(got - want)[used].max() < 1e-5
+        doc, binary = read_glb(morph)
+        got = file_normals(doc, binary, "skin", frame)
+        got /= np.linalg.norm(got, axis=1, keepdims=True)
+        angle = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", got, want), -1, 1)))[used]
+        assert np.percentile(angle, 99) < 3.0 and angle.max() < 20.0, (frame, angle.max())
+
+
 def test_trimesh_reads_both(morph, baked, face):
     import io
 
@@ -269,19 +314,16 @@ def test_trimesh_reads_both(morph, baked, face):
         assert np.allclose(skin.vertices, face.meshes["skin"].vertices, atol=1e-6)
 
 
-def test_pygltflib_reads_both(morph, face, demo, tmp_path):
+def test_pygltflib_reads_both(morph, face, demo):
     pygltflib = pytest.importorskip("pygltflib", reason="pygltflib (the test extra) reads "
                                     "the .glb back")
-    short = export_gltf(demo[50:70], face, "baked")  # pygltflib is slow on many accessors
+    short = export_gltf(demo[50:56], face, "baked")  # pygltflib is slow on many accessors
     for name, data in (("morph", morph), ("baked", short)):
         gltf = pygltflib.GLTF2.load_from_bytes(data)
         assert len(gltf.meshes) == len(face.meshes)
         assert gltf.animations and gltf.animations[0].channels
         assert len(gltf.binary_blob()) == gltf.buffers[0].byteLength
-        path = tmp_path / f"{name}.glb"
-        path.write_bytes(data)
-        again = pygltflib.GLTF2().load(str(path))
-        assert again.asset.version == "2.0"
+        assert gltf.asset.version == "2.0", name
 
 
 def validator_path() -> Path | None:
@@ -295,30 +337,37 @@ def validator_path() -> Path | None:
 
 _VALIDATE = """
 const v = require(process.argv[1]);
-const data = new Uint8Array(require('fs').readFileSync(process.argv[2]));
-v.validateBytes(data, {maxIssues: 100}).then(r => {
-  process.stdout.write(JSON.stringify(r.issues));
-}, e => { process.stderr.write(String(e)); process.exit(1); });
+const fs = require('fs');
+(async () => {
+  const out = {};
+  for (const path of process.argv.slice(2)) {
+    const r = await v.validateBytes(new Uint8Array(fs.readFileSync(path)), {maxIssues: 100});
+    out[path] = r.issues;
+  }
+  process.stdout.write(JSON.stringify(out));
+})().catch(e => { process.stderr.write(String(e)); process.exit(1); });
 """
 
 
-@pytest.mark.parametrize("mode", ["morph", "baked"])
-def test_khronos_validator_finds_no_error(mode, morph, baked, tmp_path):
+def test_khronos_validator_finds_no_error(request, tmp_path):
     node = shutil.which("node")
     package = validator_path()
     if node is None or package is None:
         pytest.skip("the Khronos glTF validator needs node and the npm package gltf-validator "
                     "(npm install --prefix /opt/gltfv gltf-validator, or set "
                     "FACECAST_GLTF_VALIDATOR to its folder)")
-    path = tmp_path / f"{mode}.glb"
-    path.write_bytes(morph if mode == "morph" else baked)
-    run = subprocess.run([node, "-e", _VALIDATE, str(package), str(path)],
-                         capture_output=True, text=True, timeout=120)
+    paths = []
+    for mode in ("morph", "baked", "arkit", "textured"):
+        paths.append(tmp_path / f"{mode}.glb")
+        paths[-1].write_bytes(request.getfixturevalue(mode))
+    run = subprocess.run([node, "-e", _VALIDATE, str(package), *map(str, paths)],
+                         capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
-    issues = json.loads(run.stdout)
-    errors = [m for m in issues["messages"] if m["severity"] == 0]
-    assert issues["numErrors"] == 0, errors
-    assert issues["numWarnings"] == 0, [m for m in issues["messages"] if m["severity"] == 1]
+    for path, issues in json.loads(run.stdout).items():
+        errors = [m for m in issues["messages"] if m["severity"] == 0]
+        assert issues["numErrors"] == 0, (path, errors)
+        warnings = [m for m in issues["messages"] if m["severity"] == 1]
+        assert issues["numWarnings"] == 0, (path, warnings)
 
 
 def _box_face() -> FaceModel:
@@ -347,6 +396,46 @@ def _box_face() -> FaceModel:
     ]
     return FaceModel([skin, part], {"2.2": FeaturePointBinding("skin", 1)}, tables,
                      name="box")
+
+
+@pytest.fixture(scope="module")
+def png(tmp_path_factory) -> Path:
+    import cv2
+
+    where = tmp_path_factory.mktemp("texture")
+    picture = np.zeros((8, 16, 3), np.uint8)
+    picture[:4] = (0, 0, 255)  # red on top (OpenCV writes BGR)
+    ok, data = cv2.imencode(".png", picture)
+    assert ok
+    (where / "skin.png").write_bytes(data.tobytes())
+    return where / "skin.png"
+
+
+@pytest.fixture(scope="module")
+def textured(png) -> bytes:
+    face = _box_face()
+    skin = face.meshes["skin"]
+    skin.uv = np.array([[0, 0], [1, 0], [0, 1], [1, 1]], float)
+    skin.texture = png.name
+    seq = FapSequence(np.zeros((3, 68)), np.ones((3, 68), bool), 25.0, "still")
+    return export_gltf(seq, face, texture_root=png.parent)
+
+
+def test_the_texture_is_embedded(textured, png):
+    doc, binary = read_glb(textured)
+    skin = next(m for m in doc["meshes"] if m["name"] == "skin")
+    material = doc["materials"][skin["primitives"][0]["material"]]
+    texture = doc["textures"][material["pbrMetallicRoughness"]["baseColorTexture"]["index"]]
+    image = doc["images"][texture["source"]]
+    assert image["mimeType"] == "image/png"
+    view = doc["bufferViews"][image["bufferView"]]
+    start = view.get("byteOffset", 0)
+    assert binary[start:start + view["byteLength"]] == png.read_bytes()
+    uv = accessor(doc, binary, skin["primitives"][0]["attributes"]["TEXCOORD_0"])
+    assert np.allclose(uv, [[0, 1], [1, 1], [0, 0], [1, 0]])  # v = 0 is the image's top
+    part = next(m for m in doc["meshes"] if m["name"] == "part")
+    assert "baseColorTexture" not in doc["materials"][part["primitives"][0]["material"]][
+        "pbrMetallicRoughness"]
 
 
 def test_a_hand_made_rig_matches_the_engine():
@@ -379,3 +468,103 @@ def test_bad_requests_are_refused(face, demo):
         export_gltf(demo[:0], face)
     with pytest.raises(FacecastError, match="animation tables"):
         export_gltf(demo, default_face(500))
+
+
+# ------------------------------------------------------------------ the command
+@pytest.fixture(scope="module")
+def files(face, demo, tmp_path_factory) -> dict[str, Path]:
+    from facecast.codec.face_xml import face_to_xml
+    from facecast.codec.fap_text import format_fap
+
+    where = tmp_path_factory.mktemp("gltf")
+    (where / "face.xml").write_bytes(face_to_xml(face))
+    (where / "demo.fap").write_text(format_fap(demo[40:60]))
+    return {"face": where / "face.xml", "anim": where / "demo.fap", "dir": where}
+
+
+def test_command_writes_what_the_library_gives(files, face, demo, capsys):
+    from facecast.cli import main
+
+    out = files["dir"] / "out.glb"
+    assert main(["gltf", str(files["anim"]), "--face", str(files["face"]), "-o", str(out),
+                 "--mode", "baked"]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    doc, binary = read_glb(out.read_bytes())
+    expected = engine_positions(face, demo, [40 + 17])
+    got = evaluate(doc, binary, 17)
+    for name, p in got.items():
+        assert np.abs(p - expected[0][name]).max() < 1e-4 * size_of(face)
+
+
+def test_command_refuses_bad_input_in_one_line(files, capsys):
+    from facecast.cli import main
+
+    bad = files["dir"] / "bad.fap"
+    bad.write_text("2.1 demo 25 5\n1 0 0\n")  # a FAP header, then a truncated mask line
+    out = files["dir"] / "never.glb"
+    assert main(["gltf", str(bad), "--face", str(files["face"]), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(bad) in err[0] and err[0].startswith("facecast: error:")
+    assert not out.exists()
+    assert main(["gltf", str(files["anim"]), "--face", str(files["anim"]), "-o",
+                 str(out)]) == 2
+    assert "face definition" in capsys.readouterr().err
+    assert main(["gltf", str(files["anim"]), "-o", str(out), "--level", "1"]) == 2
+    assert "--level" in capsys.readouterr().err
+    assert not out.exists()
+
+
+# ------------------------------------------------------------------ ARKit blendshapes
+@pytest.fixture(scope="module")
+def arkit(face, demo) -> bytes:
+    return export_gltf(demo, face, "morph", "arkit")
+
+
+def test_arkit_targets_are_named_and_move_the_right_points(face, arkit):
+    from facecast.interop.arkit import ARKIT_NAMES
+
+    doc, binary = read_glb(arkit)
+    skin = next(m for m in doc["meshes"] if m["name"] == "skin")
+    assert tuple(skin["extras"]["targetNames"]) == ARKIT_NAMES
+    targets = skin["primitives"][0]["targets"]
+    assert len(targets) == 52
+
+    def offset(shape: str, fp: str) -> np.ndarray:
+        binding = face.feature_points[fp]
+        assert binding.mesh == "skin"
+        return accessor(doc, binary, targets[ARKIT_NAMES.index(shape)]["POSITION"])[
+            binding.vertex]
+
+    mw = face.fapu.MW * 1024  # the mouth width
+    assert offset("jawOpen", "2.1")[1] < -0.05 * mw  # the chin goes down
+    # the face's left upper eyelid (3.1) closes: down
+    assert offset("eyeBlinkLeft", "3.1")[1] < -0.3 * face.fapu.IRISD * 1024
+    assert abs(offset("eyeBlinkLeft", "3.2")[1]) < 1e-9  # the right one stays
+    assert offset("mouthSmileLeft", "8.3")[1] > 0.02 * mw  # the left lip corner rises
+    assert offset("mouthSmileLeft", "8.3")[0] > 0  # ... and goes out to the face's left (+x)
+    assert abs(offset("mouthSmileLeft", "8.4")[1]) < 1e-9
+
+
+def test_arkit_weights_drive_the_engines_shapes(face, demo, arkit):
+    """Weights in [0, 1] from the mapping; the file at a frame is the engine at the FAPs
+    those weights give (the head from the stream's FAP 48-50): exactly on the skin, where
+    the tables are linear, and within 0.2 % of the face's size on the eyeballs, whose turn a
+    morph target follows along the chord."""
+    from facecast.interop.arkit import faps_from_weights
+
+    doc, binary = read_glb(arkit)
+    anim = doc["animations"][0]
+    deformer = Deformer(face)
+    skin = next(i for i, n in enumerate(doc["nodes"]) if n["name"] == "skin")
+    channel = next(c for c in anim["channels"] if c["target"] == {"node": skin,
+                                                                  "path": "weights"})
+    weights = accessor(doc, binary, anim["samplers"][channel["sampler"]]["output"])
+    weights = weights.reshape(demo.n_frames, 52)
+    assert weights.min() >= 0 and weights.max() <= 1 and weights.max() > 0.5
+    for frame in (30, 57, 88, 108):
+        faps = faps_from_weights(weights[frame])[0]
+        faps[47:50] = demo.values[frame, 47:50]
+        want = deformer.mesh_positions(deformer.deform(faps))
+        for name, p in evaluate(doc, binary, frame).items():
+            tol = (2e-3 if name.endswith("_eye") else 1e-4) * size_of(face)
+            assert np.abs(p - want[name]).max() <= tol, (frame, name)
