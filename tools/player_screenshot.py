@@ -127,8 +127,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="docs/images/player.png")
     parser.add_argument("--profile", default="pc", choices=PROFILES)
-    parser.add_argument("--at", type=float, default=1.2, metavar="SECONDS",
-                        help="the moment of the clip shown (default 1.2: the smile)")
+    parser.add_argument("--at", type=float, default=2.6, metavar="SECONDS",
+                        help="the moment of the clip shown (default 2.6: jaw open, brows up)")
     parser.add_argument("--triangles", type=int, default=4000)
     args = parser.parse_args(argv)
     if find_chromium() is None:
@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         server = Server(root)
         try:
             figures(server.url)
-            with Chromium(width=1000, height=640, timeout=600) as browser:
+            with Chromium(width=1000, height=670, timeout=600) as browser:
                 browser.open(f"{server.url}/player?item=demo&profile={args.profile}"
                              f"&t={args.at}")
                 state = browser.evaluate("facecastPlayer.ready()", timeout=600)

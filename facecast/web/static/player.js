@@ -98,11 +98,15 @@ function glView(d) {
   camera.position.set(...c.eye);
   camera.up.set(...c.up);
   camera.lookAt(...c.target);
-  // a key light that moves with the camera, as the software renderer's does
-  scene.add(new THREE.AmbientLight(0xffffff, 0.9));
-  const key = new THREE.DirectionalLight(0xffffff, 2.4);
-  key.position.set(0.35, 0.5, 1.0);
+  // the software renderer's lights (facecast.player.render3d): ambient 0.30 and a key light
+  // of 0.72 toward (-0.35, 0.45, -1) in the camera's (right, up, forward) axes, moving with
+  // the camera; three.js's physically based units need them times pi
+  scene.add(new THREE.AmbientLight(0xffffff, 0.30 * Math.PI));
+  const key = new THREE.DirectionalLight(0xffffff, 0.72 * Math.PI);
+  key.position.set(-0.35, 0.45, 1.0); // three's camera looks along its -z
+  key.target.position.set(0, 0, 0);
   camera.add(key);
+  camera.add(key.target);
   scene.add(camera);
 }
 
