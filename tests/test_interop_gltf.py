@@ -225,7 +225,10 @@ def test_morph_structure(face, morph, demo):
     assert len(prim["targets"]) == len(skin["extras"]["targetNames"])
     assert {"POSITION", "COLOR_0", "TEXCOORD_0"} <= set(prim["attributes"])
     colours = accessor(doc, binary, prim["attributes"]["COLOR_0"])
-    assert np.allclose(colours, face.meshes["skin"].colors, atol=1e-6)
+    # COLOR_0 is linear (glTF 2.0, 3.7.2.1); the face's colours are sRGB: IEC 61966-2-1
+    srgb = face.meshes["skin"].colors
+    linear = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+    assert np.allclose(colours, linear, atol=1e-6)
     uv = accessor(doc, binary, prim["attributes"]["TEXCOORD_0"])
     assert np.allclose(uv[:, 0], face.meshes["skin"].uv[:, 0], atol=1e-6)
     assert np.allclose(uv[:, 1], 1.0 - face.meshes["skin"].uv[:, 1], atol=1e-6)

@@ -42,7 +42,7 @@ from facecast.model.face_model import FaceModel, Mesh
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import NUM_FAPS
 
-__all__ = ["BLENDSHAPE_SETS", "MODES", "export_gltf", "vertex_normals"]
+__all__ = ["BLENDSHAPE_SETS", "MODES", "export_gltf", "srgb_to_linear", "vertex_normals"]
 
 #: The export modes: morph targets from the FAT, or the engine's vertices per frame.
 MODES: tuple[str, ...] = ("morph", "baked")
@@ -51,6 +51,12 @@ BLENDSHAPE_SETS: tuple[str, ...] = ("arkit",)
 #: Image types glTF 2.0 embeds without an extension.
 _IMAGE_TYPES = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg"}
 
+
+
+def srgb_to_linear(colors: np.ndarray) -> np.ndarray:
+    """sRGB colour components in [0, 1] as linear ones (IEC 61966-2-1's transfer function)."""
+    c = np.clip(np.asarray(colors, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 def export_gltf(seq: FapSequence, face: FaceModel, mode: str = "morph",
                 blendshapes: str | None = None, *,
@@ -130,8 +136,8 @@ class _Writer:
         attributes = {"POSITION": g.accessor(mesh.vertices.astype(np.float32),
                                              target=ARRAY_BUFFER, bounds=True),
                       "NORMAL": g.accessor(normals.astype(np.float32), target=ARRAY_BUFFER)}
-        if mesh.colors is not None:
-            attributes["COLOR_0"] = g.accessor(mesh.colors.astype(np.float32),
+        if mesh.colors is not None:  # glTF's COLOR_0 is linear; the face's colours are sRGB
+            attributes["COLOR_0"] = g.accessor(srgb_to_linear(mesh.colors).astype(np.float32),
                                                target=ARRAY_BUFFER)
         material: dict = {"name": mesh.name, "pbrMetallicRoughness": {
             "baseColorFactor": [1.0, 1.0, 1.0, 1.0], "metallicFactor": 0.0,
