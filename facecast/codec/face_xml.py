@@ -392,8 +392,12 @@ class _Reader:
         text = " ".join(el.text or "" for el in els)
         n_tokens = len(text.split())
         # np.fromstring parses in C (the schema has already checked the lexical form); on a
-        # token it cannot parse it stops early, which the token count reveals.
-        values = np.fromstring(text, dtype=dtype, sep=" ") if n_tokens else np.empty(0, dtype)
+        # token it cannot parse it stops early, which the token count reveals, or (numpy 2)
+        # raises ValueError.
+        try:
+            values = np.fromstring(text, dtype=dtype, sep=" ") if n_tokens else np.empty(0, dtype)
+        except ValueError:
+            values = np.empty(0, dtype)
         if len(values) != n_tokens:
             for el in els:
                 if (bad := _bad_token(el)) is not None:

@@ -1,0 +1,49 @@
+"""Every input the fuzzers found a crash with (tests/fuzz_cases/TARGET--WHAT.hex, hex text):
+fed to its target's function again, it is refused with a FacecastError, the documented error
+type, instead of the crash it caused before the fix (listed in docs/reliability.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from facecast.errors import FacecastError
+from fuzz.targets import TARGETS
+
+CASES = sorted((Path(__file__).parent / "fuzz_cases").glob("*.hex"))
+
+
+def _case(path: Path) -> tuple[str, bytes]:
+    target = path.name.split("--", 1)[0]
+    return target, bytes.fromhex("".join(path.read_text().split()))
+
+
+def test_every_case_names_a_target_and_is_small():
+    for path in CASES:
+        target, data = _case(path)
+        assert target in TARGETS, path.name
+        assert path.stat().st_size < 10_000, path.name
+
+
+def test_a_found_crash_is_a_clean_refusal():
+    for path in CASES:
+        target, data = _case(path)
+        with pytest.raises(FacecastError):
+            TARGETS[target].prepare()(data)
+
+
+def test_a_number_cut_after_its_exponent_sign_is_refused_with_its_line():
+    """face-xml: '-4.03e-' passes the schema's lexical check, and numpy 2's fromstring raised
+    ValueError on it (a traceback) instead of stopping early."""
+    from facecast.codec.face_xml import face_from_xml, face_to_xml
+    from facecast.errors import FaceDefinitionError
+    from tests.test_face_xml import make_face
+
+    text = face_to_xml(make_face()).decode()
+    start = text.index("<displacements>") + len("<displacements>")
+    token = text[start:].split()[0]
+    broken = text[:start] + "\n-4.03188483891414e-" + text[start + 1 + len(token):]
+    with pytest.raises(FaceDefinitionError, match="'-4.03188483891414e-'") as info:
+        face_from_xml(broken.encode(), "face.xml")
+    assert info.value.line == broken[:start].count("\n") + 2
