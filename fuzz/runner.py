@@ -135,7 +135,8 @@ def run_one(target: Target, args) -> int:
         seeds.append(work / "seeds" / target.name)
     artifacts = args.artifacts or Path("fuzz-artifacts")
     artifacts.mkdir(parents=True, exist_ok=True)
-    with atheris.instrument_imports(include=["facecast"], exclude=compiled_modules()):
+    with atheris.instrument_imports(include=list(target.instrument),
+                                    exclude=compiled_modules()):
         run = target.prepare()
     entry = harness(target, run)
     for seed in _seed_files(seeds):  # warm up (compiled kernels) and check the seeds first

@@ -35,6 +35,7 @@ class Target:
     limit: float = 2.0
     shared: tuple[str, ...] = ()
     max_len: int = 0  # 0: libFuzzer's default (the largest seed)
+    instrument: tuple[str, ...] = ("facecast",)  # packages whose coverage guides the fuzzer
     errors: tuple[type[BaseException], ...] = field(default=())
 
     def seed_dirs(self) -> list[Path]:
@@ -129,6 +130,8 @@ def _ucd() -> Harness:
 
 def _mesh(suffix: str) -> Callable[[], Harness]:
     def prepare() -> Harness:
+        import trimesh  # noqa: F401 - imported here so that it is instrumented too
+
         from facecast.codec.mesh_files import load_meshes
 
         path = scratch_dir() / f"fuzz{suffix}"
@@ -225,9 +228,12 @@ TARGETS: dict[str, Target] = {t.name: t for t in (
     Target("ued", "usage environment (context_from_xml)", _ued, 2.0),
     Target("aqos", "AQoS (aqos_from_xml)", _aqos, 2.0),
     Target("ucd", "UCD (ucd_from_xml)", _ucd, 2.0),
-    Target("mesh-obj", "mesh file, OBJ (load_meshes)", _mesh(".obj"), 3.0),
-    Target("mesh-ply", "mesh file, PLY (load_meshes)", _mesh(".ply"), 3.0),
-    Target("mesh-glb", "mesh file, glTF binary (load_meshes)", _mesh(".glb"), 3.0),
+    Target("mesh-obj", "mesh file, OBJ (load_meshes, trimesh)", _mesh(".obj"), 3.0,
+           instrument=("facecast", "trimesh")),
+    Target("mesh-ply", "mesh file, PLY (load_meshes, trimesh)", _mesh(".ply"), 3.0,
+           instrument=("facecast", "trimesh")),
+    Target("mesh-glb", "mesh file, glTF binary (load_meshes, trimesh)", _mesh(".glb"), 3.0,
+           instrument=("facecast", "trimesh")),
     Target("feature-points", "feature point file, text or JSON (read_feature_points)",
            _feature_points, 2.0),
     Target("trc", "capture reader, TRC (read_trc)", _markers("read_trc"), 2.0),

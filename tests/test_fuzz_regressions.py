@@ -20,6 +20,7 @@ def _case(path: Path) -> tuple[str, bytes]:
 
 
 def test_every_case_names_a_target_and_is_small():
+    assert CASES, "tests/fuzz_cases/ holds no case"
     for path in CASES:
         target, data = _case(path)
         assert target in TARGETS, path.name
@@ -27,6 +28,8 @@ def test_every_case_names_a_target_and_is_small():
 
 
 def test_a_found_crash_is_a_clean_refusal():
+    """c3d--ezc3d-oserror-parameter-type: ezc3d raised OSError ('Parameter type unrecognized:
+    iostream error'), which read_c3d did not turn into a MarkerFileError."""
     for path in CASES:
         target, data = _case(path)
         with pytest.raises(FacecastError):

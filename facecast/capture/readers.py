@@ -8,7 +8,6 @@ residual) become NaN.
 
 from __future__ import annotations
 
-import io
 import os
 import re
 import tempfile
@@ -236,7 +235,7 @@ def read_c3d(data: bytes, name: str, units: str | None = None) -> MarkerData:
             handle.write(data)
         try:
             c3d = ezc3d.c3d(tmp)
-        except (RuntimeError, ValueError, IndexError, io.UnsupportedOperation) as exc:
+        except (RuntimeError, ValueError, IndexError, OSError) as exc:  # ezc3d's errors
             raise MarkerFileError(f"corrupt C3D file: {exc}", name) from None
     finally:
         os.unlink(tmp)
