@@ -33,7 +33,8 @@ class Escaped(Exception):
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m fuzz", description="Coverage-guided fuzzing of "
                                 "facecast's readers (atheris).")
-    p.add_argument("target", nargs="?", help="a target name (see --list), or 'all'")
+    p.add_argument("target", nargs="?", help="a target name (see --list), 'all', or several "
+                   "names with commas (each in turn, as 'all')")
     p.add_argument("--list", action="store_true", help="list the targets and exit")
     p.add_argument("--seconds", type=float, default=60.0, help="time budget per target "
                    "(default 60)")
@@ -63,12 +64,14 @@ def main(argv: list[str]) -> int:
     if args.target is None:
         _parser().print_usage(sys.stderr)
         return 2
-    if args.target == "all":
-        return run_all(args)
-    if args.target not in TARGETS:
-        print(f"unknown target {args.target!r}; try --list", file=sys.stderr)
+    names = list(TARGETS) if args.target == "all" else args.target.split(",")
+    unknown = [n for n in names if n not in TARGETS]
+    if unknown:
+        print(f"unknown target {unknown[0]!r}; try --list", file=sys.stderr)
         return 2
-    return run_one(TARGETS[args.target], args)
+    if args.target == "all" or len(names) > 1:
+        return run_all(args, names)
+    return run_one(TARGETS[names[0]], args)
 
 
 # ------------------------------------------------------------------------------ one target
@@ -185,22 +188,25 @@ def parse_log(name: str, text: str, seconds: float, code: int, log: Path) -> Res
         m = re.search(r"(Escaped|SlowCall): ([^\n]*)", text) or \
             re.search(r"==\d+== ERROR: libFuzzer: ([^\n]*)", text)
         status += ": " + (m.group(0) if m else f"exit {code}")
+    done = re.findall(r"Done \d+ runs in (\d+) second", text)
+    if done:  # libFuzzer's own fuzzing time (without the start-up)
+        seconds = float(done[-1])
     return Result(name, round(seconds, 1), execs,
                   round(execs / seconds, 1) if execs and seconds else None,
                   _last_int(r"cov: (\d+)", text), _last_int(r"ft: (\d+)", text),
                   _last_int(r"stat::peak_rss_mb:\s*(\d+)", text), status, str(log))
 
 
-def run_all(args) -> int:
-    """Every target in turn, each in a child process; a table of the figures."""
+def run_all(args, names: list[str]) -> int:
+    """Targets in turn, each in a child process; a table of the figures."""
     work = scratch_dir("facecast-fuzz-all-")
     logs = (args.corpus or work) / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault(SETUP_ENV, str(work / "setup"))
     if not args.no_generated:  # every target's seeds at once (the shared inputs made once)
-        generate_seeds(work / "seeds", list(TARGETS))
+        generate_seeds(work / "seeds", names)
     results = []
-    for name in TARGETS:
+    for name in names:
         cmd = [sys.executable, "-m", "fuzz", name, "--seconds", str(args.seconds),
                "--runs", str(args.runs), "--rss-limit-mb", str(args.rss_limit_mb)]
         if args.corpus:

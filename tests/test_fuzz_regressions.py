@@ -29,7 +29,9 @@ def test_every_case_names_a_target_and_is_small():
 
 def test_a_found_crash_is_a_clean_refusal():
     """c3d--ezc3d-oserror-parameter-type: ezc3d raised OSError ('Parameter type unrecognized:
-    iostream error'), which read_c3d did not turn into a MarkerFileError."""
+    iostream error'), which read_c3d did not turn into a MarkerFileError;
+    c3d--description-length-past-record-oom: a parameter's description length byte set past
+    its record made ezc3d allocate more than 4 GB (bad_alloc, or the memory bound)."""
     for path in CASES:
         target, data = _case(path)
         with pytest.raises(FacecastError):

@@ -8,6 +8,7 @@ residual) become NaN.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import tempfile
@@ -220,6 +221,38 @@ def c3d_size_check(data: bytes, name: str) -> None:
     if len(data) < need:
         raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, its header describes "
                               f"{need}", name)
+    _c3d_parameters_fit(data, (param - 1) * 512 + 4, order, name)
+
+
+def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str) -> None:
+    """Refuse a parameter record whose data or description runs past its end or the file's
+    (ezc3d would allocate or seek by the bad sizes: gigabytes from a few bytes)."""
+    end = len(data)
+    while at + 4 <= end:
+        length, group = (int(v) for v in np.frombuffer(data, np.int8, 2, at))
+        length = abs(length)
+        if length == 0:
+            return
+        link = at + 2 + length
+        if link + 2 > end:
+            return  # ezc3d reports the cut section
+        offset = int(np.frombuffer(data, np.dtype(f"{order}i2"), 1, link)[0])
+        after = link + 2  # a group: its description follows the link
+        if group > 0:  # a parameter: type, dimensions, then its data
+            if link + 4 > end:
+                return
+            kind, ndims = abs(int(np.frombuffer(data, np.int8, 1, link + 2)[0])), data[link + 3]
+            after = link + 4 + ndims + kind * math.prod(data[link + 4:link + 4 + ndims])
+        if after < end:
+            after += 1 + data[after]  # the description's length byte and text
+        if after > end or (offset > 0 and after > link + offset):
+            label = data[at + 2:link].decode("latin-1")
+            raise MarkerFileError(f"corrupt C3D file: parameter record {label!r} runs past "
+                                  f"{'its end' if after <= end else 'the end of the file'}",
+                                  name)
+        if offset <= 0:
+            return
+        at = link + offset
 
 
 def read_c3d(data: bytes, name: str, units: str | None = None) -> MarkerData:
