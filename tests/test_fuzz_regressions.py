@@ -30,8 +30,7 @@ def test_every_case_names_a_target_and_is_small():
 def test_a_found_crash_is_a_clean_refusal():
     """c3d--ezc3d-oserror-parameter-type: ezc3d raised OSError ('Parameter type unrecognized:
     iostream error'), which read_c3d did not turn into a MarkerFileError;
-    c3d--description-length-past-record-oom: a parameter's description length byte set past
-    its record made ezc3d allocate more than 4 GB (bad_alloc, or the memory bound)."""
+    the other c3d cases: see the test below."""
     for path in CASES:
         target, data = _case(path)
         with pytest.raises(FacecastError):
@@ -52,3 +51,19 @@ def test_a_number_cut_after_its_exponent_sign_is_refused_with_its_line():
     with pytest.raises(FaceDefinitionError, match="'-4.03188483891414e-'") as info:
         face_from_xml(broken.encode(), "face.xml")
     assert info.value.line == broken[:start].count("\n") + 2
+
+
+@pytest.mark.parametrize("case, message", [
+    ("c3d--description-length-past-record-oom", "parameter record 'ZERO' runs past its end"),
+    ("c3d--negative-record-link-oom", "links backwards"),
+    ("c3d--nested-dimensions-slow", "has dimensions"),
+])
+def test_a_c3d_parameter_section_ezc3d_chokes_on_is_refused_before_it_reads_it(case, message):
+    """Without the check ezc3d allocates gigabytes (the first two, 2.5 KB files) or works for
+    seconds (the third: 80 dimensions, one of them 0); c3d_size_check walks the parameter
+    records first."""
+    from facecast.capture.readers import MarkerFileError, c3d_size_check
+
+    _, data = _case(Path(__file__).parent / "fuzz_cases" / f"{case}.hex")
+    with pytest.raises(MarkerFileError, match=message):
+        c3d_size_check(data, "case.c3d")

@@ -242,14 +242,21 @@ def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str) -> None:
             if link + 4 > end:
                 return
             kind, ndims = abs(int(np.frombuffer(data, np.int8, 1, link + 2)[0])), data[link + 3]
-            after = link + 4 + ndims + kind * math.prod(data[link + 4:link + 4 + ndims])
+            dims = data[link + 4:link + 4 + ndims]
+            after = link + 4 + ndims + kind * math.prod(dims)
+            # ezc3d's work grows with the product of the non-zero dimensions (at most 7)
+            if ndims > 7 or max(kind, 1) * math.prod(d or 1 for d in dims) > end:
+                label = data[at + 2:link][:32].decode("latin-1")
+                raise MarkerFileError(f"corrupt C3D file: parameter {label!r} has dimensions "
+                                      f"{list(dims)}", name)
         if after < end:
             after += 1 + data[after]  # the description's length byte and text
-        if after > end or (offset > 0 and after > link + offset):
-            label = data[at + 2:link].decode("latin-1")
+        if after > end or offset < 0 or (offset > 0 and after > link + offset):
+            label = data[at + 2:link][:32].decode("latin-1")
+            where = "the end of the file" if after > end else "its end"
             raise MarkerFileError(f"corrupt C3D file: parameter record {label!r} runs past "
-                                  f"{'its end' if after <= end else 'the end of the file'}",
-                                  name)
+                                  f"{where}" if offset >= 0 else f"corrupt C3D file: parameter "
+                                  f"record {label!r} links backwards ({offset})", name)
         if offset <= 0:
             return
         at = link + offset
