@@ -49,6 +49,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--rss-limit-mb", type=int, default=RSS_LIMIT_MB,
                    help=f"memory bound of the harness process (default {RSS_LIMIT_MB})")
     p.add_argument("--summary", type=Path, help="'all': write the figures as JSON here")
+    p.add_argument("--shallow", action="store_true", help="instrument facecast only, not the "
+                   "foreign parsers some targets also instrument (trimesh): a faster start")
     p.add_argument("--no-generated", action="store_true",
                    help="skip the generated seeds (fuzz/seeds.py)")
     return p
@@ -138,7 +140,8 @@ def run_one(target: Target, args) -> int:
         seeds.append(work / "seeds" / target.name)
     artifacts = args.artifacts or Path("fuzz-artifacts")
     artifacts.mkdir(parents=True, exist_ok=True)
-    with atheris.instrument_imports(include=list(target.instrument),
+    with atheris.instrument_imports(include=["facecast"] if args.shallow
+                                    else list(target.instrument),
                                     exclude=compiled_modules()):
         run = target.prepare()
     entry = harness(target, run)
@@ -214,6 +217,8 @@ def run_all(args, names: list[str]) -> int:
         if args.artifacts:
             cmd += ["--artifacts", str(args.artifacts)]
         cmd.append("--no-generated")
+        if args.shallow:
+            cmd.append("--shallow")
         if not args.no_generated:
             cmd += ["--seeds", str(work / "seeds" / name)]
         for s in args.seeds:

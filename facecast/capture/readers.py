@@ -241,11 +241,14 @@ def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str) -> None:
         if group > 0:  # a parameter: type, dimensions, then its data
             if link + 4 > end:
                 return
-            kind, ndims = abs(int(np.frombuffer(data, np.int8, 1, link + 2)[0])), data[link + 3]
+            kind, ndims = int(np.frombuffer(data, np.int8, 1, link + 2)[0]), data[link + 3]
             dims = data[link + 4:link + 4 + ndims]
+            text, kind = kind == -1, abs(kind)
             after = link + 4 + ndims + kind * math.prod(dims)
-            # ezc3d's work grows with the product of the non-zero dimensions (at most 7)
-            if ndims > 7 or max(kind, 1) * math.prod(d or 1 for d in dims) > end:
+            # ezc3d's work grows with the product of the non-zero dimensions (at most 7), and
+            # it crashes (SIGSEGV) on a text parameter without dimensions
+            if ndims > 7 or max(kind, 1) * math.prod(d or 1 for d in dims) > end or \
+                    (text and not ndims):
                 label = data[at + 2:link][:32].decode("latin-1")
                 raise MarkerFileError(f"corrupt C3D file: parameter {label!r} has dimensions "
                                       f"{list(dims)}", name)
