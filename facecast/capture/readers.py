@@ -254,9 +254,10 @@ def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str) -> None:
                                       f"{list(dims)}", name)
         if after < end:
             after += 1 + data[after]  # the description's length byte and text
-        if after > end or offset < 0 or (offset > 0 and after > link + offset):
+        if after > end or offset < 0 or link + offset > end or \
+                (offset > 0 and after > link + offset):
             label = data[at + 2:link][:32].decode("latin-1")
-            where = "the end of the file" if after > end else "its end"
+            where = "the end of the file" if max(after, link + offset) > end else "its end"
             raise MarkerFileError(f"corrupt C3D file: parameter record {label!r} runs past "
                                   f"{where}" if offset >= 0 else f"corrupt C3D file: parameter "
                                   f"record {label!r} links backwards ({offset})", name)
