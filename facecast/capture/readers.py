@@ -224,6 +224,10 @@ def c3d_size_check(data: bytes, name: str) -> None:
     _c3d_parameters_fit(data, (param - 1) * 512 + 4, order, name)
 
 
+#: parameters ezc3d reads as one number: with no value at all it crashes (SIGSEGV)
+_C3D_COUNTS = {b"USED", b"RATE", b"DATA_START", b"FRAMES", b"GEN_SCALE"}
+
+
 def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str) -> None:
     """Refuse a parameter record whose data or description runs past its end or the file's
     (ezc3d would allocate or seek by the bad sizes: gigabytes from a few bytes)."""
@@ -246,9 +250,11 @@ def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str) -> None:
             text, kind = kind == -1, abs(kind)
             after = link + 4 + ndims + kind * math.prod(dims)
             # ezc3d's work grows with the product of the non-zero dimensions (at most 7), and
-            # it crashes (SIGSEGV) on a text parameter without dimensions
+            # it crashes (SIGSEGV) on a text parameter without dimensions or a count without
+            # a value
+            counts = data[at + 2:link].upper() in _C3D_COUNTS
             if ndims > 7 or max(kind, 1) * math.prod(d or 1 for d in dims) > end or \
-                    (text and not ndims):
+                    (text and not ndims) or (counts and 0 in dims):
                 label = data[at + 2:link][:32].decode("latin-1")
                 raise MarkerFileError(f"corrupt C3D file: parameter {label!r} has dimensions "
                                       f"{list(dims)}", name)
