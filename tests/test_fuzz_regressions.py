@@ -60,13 +60,15 @@ def test_a_number_cut_after_its_exponent_sign_is_refused_with_its_line():
     ("c3d--text-parameter-without-dimensions-segv", "parameter 'UNITS' has dimensions"),
     ("c3d--record-link-past-the-file-oom", "runs past the end of the file"),
     ("c3d--count-without-a-value-segv", "parameter 'USED' has dimensions"),
+    ("c3d--rotation-ratio-hang", "a RATIO of 62720 samples per frame"),
 ])
 def test_a_c3d_parameter_section_ezc3d_chokes_on_is_refused_before_it_reads_it(case, message):
     """Without the check ezc3d allocates gigabytes (the first two, 2.5 KB files), works for
     seconds (the third: 80 dimensions, one of them 0) or crashes the process with SIGSEGV (the
     fourth: a text parameter without dimensions), or allocates again (the fifth: a group
     linking past the end of the file) or crashes again (the sixth: ANALOG:USED with dimensions
-    [0, 0], no value); c3d_size_check walks the parameter records
+    [0, 0], no value) or hangs (the seventh: ROTATION:RATIO 62720 for 12 frames: > 16 s and
+    1.6 GB); c3d_size_check walks the parameter records
     first."""
     from facecast.capture.readers import MarkerFileError, c3d_size_check
 

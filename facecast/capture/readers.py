@@ -221,14 +221,14 @@ def c3d_size_check(data: bytes, name: str) -> None:
     if len(data) < need:
         raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, its header describes "
                               f"{need}", name)
-    _c3d_parameters_fit(data, (param - 1) * 512 + 4, order, name)
+    _c3d_parameters_fit(data, (param - 1) * 512 + 4, order, name, frames)
 
 
 #: parameters ezc3d reads as one number: with no value at all it crashes (SIGSEGV)
 _C3D_COUNTS = {b"USED", b"RATE", b"DATA_START", b"FRAMES", b"GEN_SCALE"}
 
 
-def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str) -> None:
+def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str, frames: int) -> None:
     """Refuse a parameter record whose data or description runs past its end or the file's
     (ezc3d would allocate or seek by the bad sizes: gigabytes from a few bytes)."""
     end = len(data)
@@ -253,6 +253,12 @@ def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str) -> None:
             # it crashes (SIGSEGV) on a text parameter without dimensions or a count without
             # a value
             counts = data[at + 2:link].upper() in _C3D_COUNTS
+            if data[at + 2:link].upper() == b"RATIO" and kind == 2 and not ndims and \
+                    link + 6 <= end:  # samples per frame: ezc3d loops over ratio x frames
+                ratio = int(np.frombuffer(data, np.dtype(f"{order}u2"), 1, link + 4)[0])
+                if ratio * frames > end:
+                    raise MarkerFileError(f"corrupt C3D file: a RATIO of {ratio} samples per "
+                                          f"frame for {frames} frames in {end} bytes", name)
             if ndims > 7 or max(kind, 1) * math.prod(d or 1 for d in dims) > end or \
                     (text and not ndims) or (counts and 0 in dims):
                 label = data[at + 2:link][:32].decode("latin-1")
