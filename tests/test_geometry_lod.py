@@ -7,7 +7,10 @@ than two triangles), with no triangle turned against the surface; the triangle c
 those asked; the clusters give each level as a vertex prefix and a few face blocks; colours
 and texture coordinates follow their vertices; and the FAT extracted for a level by prefix
 selection deforms the level like a FAT built directly on it (the standard's test motions:
-open jaw, stretch the lip corners, raise the brows, close the eyelids)."""
+open jaw, stretch the lip corners, raise the brows, close the eyelids). The coarse levels have
+positions of their own (optimal placement): the same vertices moved, feature points exactly in
+place, border vertices on the finest outline, and a smaller error than the same levels in
+place."""
 
 from __future__ import annotations
 
@@ -18,12 +21,13 @@ import pytest
 import scipy.sparse as sp
 import trimesh
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 import tests.foreign_face as ff
 from facecast.animation.engine import Deformer
 from facecast.animation.fat import build_fat
 from facecast.errors import FacecastError
-from facecast.geometry.distance import point_to_surface, sample_surface
+from facecast.geometry.distance import point_to_surface, sample_surface, symmetric_distance
 from facecast.geometry.lod import level_distances, scalable_face
 from facecast.model.default_face import default_face
 from facecast.model.face_model import FaceModel, FeaturePointBinding, Mesh
@@ -86,15 +90,19 @@ CASES = {
 
 @pytest.fixture(scope="module")
 def built():
-    """Each case's (name, face, levels, scalable face), built once for the module."""
-    cache = {}
+    """Each case's (name, face, levels, scalable face), built once for the module
+    (``placement``: as ``scalable_face`` takes it)."""
+    cache, faces = {}, {}
 
-    def get(name: str):
-        if name not in cache:
+    def get(name: str, placement: str = "optimal"):
+        if (name, placement) not in cache:
             make, levels = CASES[name]
-            face = make()
-            cache[name] = (name, face, levels, scalable_face(face, levels))
-        return cache[name]
+            if name not in faces:
+                faces[name] = make()
+            face = faces[name]
+            cache[name, placement] = (name, face, levels, scalable_face(face, levels,
+                                                                        placement=placement))
+        return cache[name, placement]
     return get
 
 
@@ -148,24 +156,27 @@ def test_levels_are_manifold_and_unflipped(case):
             key = np.sort(mesh.faces, axis=1)
             assert len(np.unique(key, axis=0)) == len(key)
             assert (key[:, 0] != key[:, 1]).all() and (key[:, 1] != key[:, 2]).all()
-            # each new triangle faces the side of the input surface at its corners (some
-            # input triangles, inside the mouth slit, do not: those are left as they are)
-            normals = _input_normals(face.meshes[name], mesh.vertices)
+            # each new triangle, at the level's positions, faces the side of the input
+            # surface at its corners (some input triangles, inside the mouth slit, do not:
+            # those are left as they are); which input vertex a level vertex is, the
+            # nearest input place to its finest position tells
+            where = sf.face.meshes[name].vertices[:mesh.n_vertices]
+            normals = _input_normals(face.meshes[name], where)
             v = mesh.vertices[mesh.faces]
             n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
             side = np.einsum("ij,ij->i", n, normals[mesh.faces].sum(axis=1))
-            new = ~_is_input_triangle(face.meshes[name], mesh.vertices, mesh.faces)
+            new = ~_is_input_triangle(face.meshes[name], where, mesh.faces)
             assert (side[new] > 0).all(), (level, name, int((side[new] <= 0).sum()))
+            assert (np.linalg.norm(n, axis=1) > 0).all(), (level, name)
 
 
 def _places(original: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """For each vertex, the number of its place among the input's distinct places (a level
-    keeps its vertices where they were)."""
-    places, inverse = np.unique(np.concatenate([original, vertices]), axis=0,
-                                return_inverse=True)
-    inverse = inverse.ravel()
-    assert len(places) == len(np.unique(original, axis=0))  # no new place
-    return inverse[:len(original)], inverse[len(original):], len(places)
+    """The input's distinct places: the number of each input vertex's, of each given
+    vertex's (the nearest: placement moves a vertex a little from the input vertex it is),
+    and their count."""
+    places, at_input = np.unique(original, axis=0, return_inverse=True)
+    _, at_level = cKDTree(places).query(vertices)
+    return at_input.ravel(), np.asarray(at_level, dtype=np.int64), len(places)
 
 
 def _input_normals(original: Mesh, vertices: np.ndarray) -> np.ndarray:
@@ -257,16 +268,26 @@ def test_finest_level_is_the_face(case):
 
 
 def test_colours_and_uvs_follow_their_vertices(built):
-    """The default case carries colours and UVs (the foreign faces have none)."""
+    """The default case carries colours and UVs (the foreign faces have none), made from each
+    input vertex's place: every vertex of the finest level has exactly the colour and UV of
+    one input vertex, one near it (placement moves a vertex a little from the input vertex it
+    is), and a level's are the prefix's."""
     name, face, _, sf = built("default")
     lo, hi = face.bounds
+    size = float(np.linalg.norm(hi - lo))
     for mesh in sf.face.meshes.values():
-        want = (mesh.vertices - lo) / (hi - lo)
-        assert np.allclose(mesh.colors, want, atol=1e-12)
-        assert np.allclose(mesh.uv, want[:, :2] * 2.0 - 0.5, atol=1e-12)
+        source = face.meshes[mesh.name]
+        rows = {tuple(c): i for i, c in enumerate(source.colors.tolist())}
+        which = np.array([rows.get(tuple(c), -1) for c in mesh.colors.tolist()])
+        assert (which >= 0).all(), mesh.name  # carried, not blended
+        assert np.array_equal(mesh.uv, source.uv[which])
+        moved = np.linalg.norm(mesh.vertices - source.vertices[which], axis=1)
+        assert moved.max() < 0.01 * size, (mesh.name, moved.max() / size)
     coarse = sf.level(0)
-    for mesh in coarse.meshes.values():
-        assert np.allclose(mesh.colors, (mesh.vertices - lo) / (hi - lo), atol=1e-12)
+    for name, mesh in coarse.meshes.items():
+        full = sf.face.meshes[name]
+        assert np.array_equal(mesh.colors, full.colors[:mesh.n_vertices])
+        assert np.array_equal(mesh.uv, full.uv[:mesh.n_vertices])
 
 
 def test_errors_grow_toward_the_coarse_levels(case):
@@ -344,11 +365,81 @@ def test_extracted_fat_deforms_like_a_direct_one(built, name):
             assert err < FAT_TOLERANCE * motion.max(), (level, pose, err / motion.max())
 
 
+def test_coarse_levels_have_their_own_positions_and_the_finest_is_in_place(case):
+    """Optimal placement moves the vertices of the coarse levels (not the finest), and keeps
+    every move within the reach of the region a vertex stands for (a share of the face)."""
+    _, _, _, sf = case
+    size = float(np.linalg.norm(np.ptp(sf.face.bounds, axis=0)))
+    for name, lv in sf.levels.items():
+        assert lv.positions[-1] is None, name
+        for level in range(sf.n_levels - 1):
+            n = int(lv.vertex_counts[level])
+            if n == lv.vertex_counts[-1]:
+                continue  # a mesh no collapse touched at this level
+            moved = np.linalg.norm(lv.positions[level] - sf.face.meshes[name].vertices[:n],
+                                   axis=1)
+            assert moved.max() > 0 and moved.max() < 0.05 * size, (name, level)
+
+
+def test_border_vertices_stay_on_the_finest_outline(case):
+    """A border vertex of a level lies on the finest level's border edges (the eye holes and
+    the mouth slit keep their outline), wherever placement moved it."""
+    _, _, _, sf = case
+    size = float(np.linalg.norm(np.ptp(sf.face.bounds, axis=0)))
+    for name, mesh in sf.face.meshes.items():
+        e = np.sort(np.concatenate([mesh.faces[:, [0, 1]], mesh.faces[:, [1, 2]],
+                                    mesh.faces[:, [2, 0]]]), axis=1)
+        u, c = np.unique(e, axis=0, return_counts=True)
+        edges = u[c == 1]
+        if not len(edges):
+            continue
+        a, b = mesh.vertices[edges[:, 0]], mesh.vertices[edges[:, 1]]
+        for level in range(sf.n_levels - 1):
+            lm = sf.level_mesh(name, level)
+            on = np.unique(edges[np.isin(edges, np.arange(lm.n_vertices)).all(axis=1)])
+            d = _segment_distance(lm.vertices[on][:, None, :], a[None], b[None]).min(axis=1)
+            assert d.max() < 1e-9 * size, (name, level, d.max() / size)
+
+
+@pytest.mark.parametrize("name", ["default", "foreign"])
+def test_optimal_placement_beats_in_place(built, name):
+    """Each level's mean distance to the input surface (both ways) is smaller with positions
+    of its own than in place, at the same triangle counts: by 15 % at least on the coarse
+    levels, and at all on the finest when the input was reduced to it (most of its triangles
+    are the input's own there). The fast search is used: it is never shorter than the proven
+    one, and its mean within 5 % of it (test_errors_grow_toward_the_coarse_levels), so the
+    coarse levels' margin holds for the proven distances too."""
+    _, face, _, placed = built(name)
+    _, _, _, flat = built(name, "inplace")
+    ref = trimesh.util.concatenate([trimesh.Trimesh(m.vertices, m.faces, process=False)
+                                    for m in face.meshes.values()])
+    size = float(np.linalg.norm(np.ptp(face.bounds, axis=0)))
+    for level in range(placed.n_levels):
+        assert placed.n_triangles(level) == flat.n_triangles(level)
+        errors = []
+        for made in (placed, flat):
+            lf = made.level(level)
+            soup = trimesh.util.concatenate([trimesh.Trimesh(m.vertices, m.faces,
+                                                             process=False)
+                                             for m in lf.meshes.values()])
+            errors.append(symmetric_distance(np.asarray(soup.vertices), np.asarray(soup.faces),
+                                             np.asarray(ref.vertices), np.asarray(ref.faces),
+                                             count=5000)[0] / size)
+        if level < placed.n_levels - 1:
+            assert errors[0] < 0.85 * errors[1], (level, errors)
+        elif face.n_faces > placed.face.n_faces:
+            assert errors[0] < errors[1], (level, errors)
+        else:
+            assert errors[0] == errors[1] == 0  # the input itself
+
+
 def test_bad_levels_are_refused():
     face = _foreign_model(ff.RINGS, ff.COLUMNS, ff.MOUTH_HALF_COLUMNS)
     for levels in ([], [0, 100], [2000, 1000], [1000, 1000], [1.5]):
         with pytest.raises(FacecastError, match="level"):
             scalable_face(face, levels)
+    with pytest.raises(FacecastError, match="placement"):
+        scalable_face(face, [500, 1000], placement="somewhere")
 
 
 def test_compiled_quadrics_match_the_plane_sums():

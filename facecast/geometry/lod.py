@@ -18,9 +18,12 @@ removed, borders (eye holes, the mouth slit, mesh edges) only shorten along them
 
 The vertices of every mesh are then reordered by collapse step and its triangles grouped into
 clusters (``clusters``); the FAT's coord indices follow the vertices, so ``ScalableFace.level``
-gives each level's FAT by prefix selection. ``errors[l]`` is the geometric error of level l:
-the larger of the mean distances from level to finest and from finest to level, over the
-face's size (bounding box diagonal).
+gives each level's FAT by prefix selection. With ``placement="optimal"`` (the default) each
+coarse level then gets positions of its own for its prefix vertices (``placement``: quadric
+placement and a least-squares fit to the finest surface, feature points fixed), and so do the
+survivors of the reduction to the finest level (against the input's surface).
+``errors[l]`` is the geometric error of level l: the larger of the mean distances from level
+to finest and from finest to level, over the face's size (bounding box diagonal).
 """
 
 from __future__ import annotations
@@ -32,8 +35,15 @@ from scipy.spatial import cKDTree
 
 from facecast.errors import FacecastError
 from facecast.geometry.clusters import cluster_mesh
-from facecast.geometry.collapse import Collapses, collapse_mesh, faces_at, reference_normals
+from facecast.geometry.collapse import (
+    Collapses,
+    collapse_mesh,
+    faces_at,
+    reference_normals,
+    representatives,
+)
 from facecast.geometry.distance import symmetric_distance
+from facecast.geometry.placement import PLACEMENTS, place_level
 from facecast.geometry.simplify import budget
 from facecast.model.face_model import (
     FaceDefMesh,
@@ -42,7 +52,7 @@ from facecast.model.face_model import (
     FeaturePointBinding,
     Mesh,
 )
-from facecast.model.scalable_face import ScalableFace
+from facecast.model.scalable_face import MeshLevels, ScalableFace
 
 __all__ = ["PROXIMITY_REACH", "RESIST", "carry_tables", "fat_weights", "level_distances",
            "level_errors", "proximity_weights", "reduce_face", "scalable_face"]
@@ -142,14 +152,23 @@ def _normals(face: FaceModel) -> dict[str, np.ndarray]:
     return {name: reference_normals(m.vertices, m.faces) for name, m in face.meshes.items()}
 
 
-def reduce_face(face: FaceModel, triangles: int) -> FaceModel:
+def reduce_face(face: FaceModel, triangles: int, placement: str = "inplace") -> FaceModel:
     """The face brought to about ``triangles`` triangles by the same collapses (survivors in
-    their original order and place); its tables, feature points, colours and UVs carried."""
-    return _reduce(face, triangles, _normals(face))[0]
+    their original order; in their places, or with ``placement="optimal"`` placed to fit the
+    face's surface as the coarse levels are); its tables, feature points, colours and UVs
+    carried."""
+    return _reduce(face, triangles, _normals(face), _placement(placement))[0]
 
 
-def _reduce(face: FaceModel, triangles: int, normals: dict[str, np.ndarray]
-            ) -> tuple[FaceModel, dict[str, np.ndarray]]:
+def _placement(placement: str) -> str:
+    if placement not in PLACEMENTS:
+        raise FacecastError(f"placement must be one of {', '.join(PLACEMENTS)}, not "
+                            f"{placement!r}")
+    return placement
+
+
+def _reduce(face: FaceModel, triangles: int, normals: dict[str, np.ndarray],
+            placement: str = "inplace") -> tuple[FaceModel, dict[str, np.ndarray]]:
     targets = budget(face, int(triangles))
     weights = fat_weights(face) if face.tables else proximity_weights(face)
     records = _collapse_all(face, targets, weights, normals)
@@ -163,7 +182,21 @@ def _reduce(face: FaceModel, triangles: int, normals: dict[str, np.ndarray]
         order = np.flatnonzero(keep)
         maps[name] = np.full(mesh.n_vertices, -1, dtype=np.int64)
         maps[name][order] = np.arange(len(order))
-        meshes.append(_reordered(mesh, order, maps[name][faces]))
+        reduced = _reordered(mesh, order, maps[name][faces])
+        if placement == "optimal" and steps:
+            # the input with its survivors first, in their new order: they are its prefix
+            perm = np.concatenate([order, np.flatnonzero(~keep)])
+            inverse = np.empty_like(perm)
+            inverse[perm] = np.arange(len(perm))
+            root = representatives(record.n_vertices, record.removed, record.kept, steps)
+            fixed = np.zeros(len(order), dtype=bool)
+            fixed[[int(maps[name][b.vertex]) for b in face.feature_points.values()
+                   if b.mesh == name]] = True
+            where = place_level(mesh.vertices[perm], inverse[mesh.faces], reduced.faces,
+                                maps[name][root[perm]], fixed, normals[name][perm])
+            reduced = Mesh(name, where, reduced.faces, colors=reduced.colors, uv=reduced.uv,
+                           texture=reduced.texture, source=reduced.source)
+        meshes.append(reduced)
     points = {fp: FeaturePointBinding(b.mesh, int(maps[b.mesh][b.vertex]))
               for fp, b in face.feature_points.items()}
     out = FaceModel(meshes, points, carry_tables(face, maps), visemes=face.visemes,
@@ -171,13 +204,17 @@ def _reduce(face: FaceModel, triangles: int, normals: dict[str, np.ndarray]
     return out, {name: normals[name][maps[name] >= 0] for name in face.meshes}
 
 
-def scalable_face(face: FaceModel, levels: Sequence[int]) -> ScalableFace:
+def scalable_face(face: FaceModel, levels: Sequence[int],
+                  placement: str = "optimal") -> ScalableFace:
     """The face as a multiresolution face with one level per triangle count in ``levels``
-    (total over all meshes, coarse to fine); see the module documentation."""
+    (total over all meshes, coarse to fine); ``placement``: "optimal" (each coarse level's
+    vertices placed to fit the finest surface, ``placement``) or "inplace"; see the module
+    documentation."""
     levels = _check_levels(levels)
+    placement = _placement(placement)
     normals = _normals(face)  # the input's sides, which no level may turn a triangle from
     if face.n_faces > levels[-1]:
-        face, normals = _reduce(face, levels[-1], normals)
+        face, normals = _reduce(face, levels[-1], normals, placement)
     if not face.tables:
         from facecast.animation.fat import build_fat
 
@@ -196,8 +233,12 @@ def scalable_face(face: FaceModel, levels: Sequence[int]) -> ScalableFace:
         order, lv = cluster_mesh(record, steps, sorted(first[name]))
         maps[name] = np.empty(mesh.n_vertices, dtype=np.int64)
         maps[name][order] = np.arange(mesh.n_vertices)
+        ordered = _reordered(mesh, order, lv.level_faces(lv.n_levels - 1))
+        if placement == "optimal":
+            lv = _placed(ordered, lv, record, steps, order, maps[name], len(set(first[name])),
+                         normals[name][order])
         mesh_levels[name] = lv
-        meshes.append(_reordered(mesh, order, lv.level_faces(lv.n_levels - 1)))
+        meshes.append(ordered)
     points = {fp: FeaturePointBinding(b.mesh, int(maps[b.mesh][b.vertex]))
               for fp, b in face.feature_points.items()}
     full = FaceModel(meshes, points, carry_tables(face, maps), visemes=face.visemes,
@@ -205,6 +246,26 @@ def scalable_face(face: FaceModel, levels: Sequence[int]) -> ScalableFace:
     scalable = ScalableFace(full, mesh_levels)
     scalable.errors = level_errors(scalable)
     return scalable
+
+
+def _placed(mesh: Mesh, lv: MeshLevels, record: Collapses, steps: list[int],
+            order: np.ndarray, new: np.ndarray, n_fixed: int, normals: np.ndarray
+            ) -> MeshLevels:
+    """The mesh's levels with positions of their own for the coarse levels (feature points,
+    the first ``n_fixed`` vertices, in place)."""
+    positions: list[np.ndarray | None] = []
+    for level in range(lv.n_levels - 1):
+        if steps[level] == 0:
+            positions.append(None)
+            continue
+        root = representatives(record.n_vertices, record.removed, record.kept, steps[level])
+        owner = new[root[order]]
+        n = int(lv.vertex_counts[level])
+        fixed = np.zeros(n, dtype=bool)
+        fixed[:n_fixed] = True
+        positions.append(place_level(mesh.vertices, mesh.faces, lv.level_faces(level), owner,
+                                     fixed, normals))
+    return MeshLevels(lv.faces, lv.vertex_counts, lv.blocks, tuple(positions))
 
 
 def _soup(face: FaceModel) -> tuple[np.ndarray, np.ndarray]:
@@ -221,7 +282,7 @@ def level_distances(scalable: ScalableFace, exact: bool = False
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Mean and Hausdorff distance of every level to the finest, over the face's size (0 for
     the finest); ``exact``: proven nearest triangles (slower; see ``distance``)."""
-    full_v, full_f = _soup(scalable.face)
+    full_v, full_f = _soup(scalable.level(scalable.n_levels - 1))
     size = float(np.linalg.norm(np.ptp(scalable.face.bounds, axis=0))) or 1.0
     mean, worst = np.zeros(scalable.n_levels), np.zeros(scalable.n_levels)
     for level in range(scalable.n_levels - 1):
