@@ -172,6 +172,44 @@ def _serial_stream() -> Seeds:
     return {"stream.txt": b"\n".join(_bodies()) + b"\n!garbage\n"}
 
 
+def _livelink() -> Seeds:
+    from facecast.interop.arkit import Take
+    from facecast.interop.livelink import format_livelink
+
+    rng = np.random.default_rng(1)
+    take = Take(rng.uniform(0, 1, (4, 52)), rng.uniform(-0.4, 0.4, (4, 9)), np.ones(4, bool),
+                np.arange(4), 30.0, "seed")
+    return {"take.csv": format_livelink(take).encode()}
+
+
+def _mediapipe() -> Seeds:
+    import json
+
+    from facecast.interop.arkit import MEDIAPIPE_NAMES
+
+    cats = [{"index": i, "score": 0.5 if i == 25 else 0.0, "categoryName": n, "displayName": ""}
+            for i, n in enumerate(MEDIAPIPE_NAMES)]
+    js = [{"faceBlendshapes": [{"categories": cats, "headIndex": -1, "headName": ""}],
+           "timestampMs": 1000 + 33.3 * k} for k in range(2)]
+    header = "timestamp_ms," + ",".join(MEDIAPIPE_NAMES)
+    csv = "\n".join([header, ",".join(["0"] + ["0.25"] * 52), ",".join(["33"] + ["0"] * 52)])
+    return {"mp.json": json.dumps(js).encode(), "mp.csv": (csv + "\n").encode()}
+
+
+def _openface() -> Seeds:
+    aus = ["01", "02", "04", "05", "06", "07", "09", "10", "12", "14", "15", "17", "20", "23",
+           "25", "26", "45"]
+    cols = ["frame", "face_id", "timestamp", "confidence", "success"]
+    cols += [f"pose_{k}" for k in ("Tx", "Ty", "Tz", "Rx", "Ry", "Rz")]
+    cols += [f"AU{a}_r" for a in aus] + [f"AU{a}_c" for a in aus]
+    rows = [", ".join(cols)]
+    for k in range(3):
+        v = {"frame": k + 1, "timestamp": k * 0.04, "confidence": 0.98, "success": 1,
+             "pose_Tz": 500.0, "AU26_r": 2.0 * k}
+        rows.append(", ".join(f"{v.get(c, 0):g}" for c in cols))
+    return {"of.csv": ("\n".join(rows) + "\n").encode()}
+
+
 #: target name -> the function writing its generated seeds (targets.py names the same keys)
 GENERATORS: dict[str, Callable[[], Seeds]] = {
     "fba-arithmetic": lambda: _fba("arithmetic"),
@@ -195,6 +233,9 @@ GENERATORS: dict[str, Callable[[], Seeds]] = {
     "c3d": _c3d,
     "serial-line": _serial_line,
     "serial-stream": _serial_stream,
+    "livelink": _livelink,
+    "mediapipe": _mediapipe,
+    "openface": _openface,
 }
 
 

@@ -213,6 +213,15 @@ def _serial_stream() -> Harness:
     return run
 
 
+def _bridge(module: str, parser: str, name: str) -> Callable[[], Harness]:
+    def prepare() -> Harness:
+        import importlib
+
+        parse = getattr(importlib.import_module(f"facecast.interop.{module}"), parser)
+        return lambda data: parse(data, name)
+    return prepare
+
+
 TARGETS: dict[str, Target] = {t.name: t for t in (
     Target("fba-arithmetic", "FBA decoder, predictive/arithmetic coding (decode_fba, "
            "describe_fba)", _fba, 2.0, ("fba",)),
@@ -244,6 +253,12 @@ TARGETS: dict[str, Target] = {t.name: t for t in (
     Target("serial-stream", "serial reader on a port delivering the input, lines sealed as "
            "serial-line's (SerialReader)",
            _serial_stream, 2.0),
+    Target("livelink", "Live Link Face CSV (parse_livelink)",
+           _bridge("livelink", "parse_livelink", "fuzz.csv"), 2.0),
+    Target("mediapipe", "MediaPipe blendshapes, JSON or CSV (parse_mediapipe)",
+           _bridge("mediapipe", "parse_mediapipe", "fuzz.json"), 2.0),
+    Target("openface", "OpenFace FeatureExtraction CSV (parse_openface)",
+           _bridge("openface", "parse_openface", "fuzz.csv"), 2.0),
 )}
 
 
