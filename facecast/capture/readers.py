@@ -8,7 +8,7 @@ residual) become NaN.
 
 from __future__ import annotations
 
-import io
+import math
 import os
 import re
 import tempfile
@@ -221,6 +221,61 @@ def c3d_size_check(data: bytes, name: str) -> None:
     if len(data) < need:
         raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, its header describes "
                               f"{need}", name)
+    _c3d_parameters_fit(data, (param - 1) * 512 + 4, order, name, frames)
+
+
+#: parameters ezc3d reads as one number: with no value at all it crashes (SIGSEGV)
+_C3D_COUNTS = {b"USED", b"RATE", b"DATA_START", b"FRAMES", b"GEN_SCALE"}
+
+
+def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str, frames: int) -> None:
+    """Refuse a parameter record whose data or description runs past its end or the file's
+    (ezc3d would allocate or seek by the bad sizes: gigabytes from a few bytes)."""
+    end = len(data)
+    while at + 4 <= end:
+        length, group = (int(v) for v in np.frombuffer(data, np.int8, 2, at))
+        length = abs(length)
+        if length == 0:
+            return
+        link = at + 2 + length
+        if link + 2 > end:
+            return  # ezc3d reports the cut section
+        offset = int(np.frombuffer(data, np.dtype(f"{order}i2"), 1, link)[0])
+        after = link + 2  # a group: its description follows the link
+        if group > 0:  # a parameter: type, dimensions, then its data
+            if link + 4 > end:
+                return
+            kind, ndims = int(np.frombuffer(data, np.int8, 1, link + 2)[0]), data[link + 3]
+            dims = data[link + 4:link + 4 + ndims]
+            text, kind = kind == -1, abs(kind)
+            after = link + 4 + ndims + kind * math.prod(dims)
+            # ezc3d's work grows with the product of the non-zero dimensions (at most 7), and
+            # it crashes (SIGSEGV) on a text parameter without dimensions or a count without
+            # a value
+            counts = data[at + 2:link].upper() in _C3D_COUNTS
+            if data[at + 2:link].upper() == b"RATIO" and kind == 2 and not ndims and \
+                    link + 6 <= end:  # samples per frame: ezc3d loops over ratio x frames
+                ratio = int(np.frombuffer(data, np.dtype(f"{order}u2"), 1, link + 4)[0])
+                if ratio * frames > end:
+                    raise MarkerFileError(f"corrupt C3D file: a RATIO of {ratio} samples per "
+                                          f"frame for {frames} frames in {end} bytes", name)
+            if ndims > 7 or max(kind, 1) * math.prod(d or 1 for d in dims) > end or \
+                    (text and not ndims) or (counts and 0 in dims):
+                label = data[at + 2:link][:32].decode("latin-1")
+                raise MarkerFileError(f"corrupt C3D file: parameter {label!r} has dimensions "
+                                      f"{list(dims)}", name)
+        if after < end:
+            after += 1 + data[after]  # the description's length byte and text
+        if after > end or offset < 0 or link + offset > end or \
+                (offset > 0 and after > link + offset):
+            label = data[at + 2:link][:32].decode("latin-1")
+            where = "the end of the file" if max(after, link + offset) > end else "its end"
+            raise MarkerFileError(f"corrupt C3D file: parameter record {label!r} runs past "
+                                  f"{where}" if offset >= 0 else f"corrupt C3D file: parameter "
+                                  f"record {label!r} links backwards ({offset})", name)
+        if offset <= 0:
+            return
+        at = link + offset
 
 
 def read_c3d(data: bytes, name: str, units: str | None = None) -> MarkerData:
@@ -236,7 +291,7 @@ def read_c3d(data: bytes, name: str, units: str | None = None) -> MarkerData:
             handle.write(data)
         try:
             c3d = ezc3d.c3d(tmp)
-        except (RuntimeError, ValueError, IndexError, io.UnsupportedOperation) as exc:
+        except (RuntimeError, ValueError, IndexError, OSError) as exc:  # ezc3d's errors
             raise MarkerFileError(f"corrupt C3D file: {exc}", name) from None
     finally:
         os.unlink(tmp)

@@ -1,0 +1,77 @@
+"""Every input the fuzzers found a crash with (tests/fuzz_cases/TARGET--WHAT.hex, hex text):
+fed to its target's function again, it is refused with a FacecastError, the documented error
+type, instead of the crash it caused before the fix (listed in docs/reliability.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from facecast.errors import FacecastError
+from fuzz.targets import TARGETS
+
+CASES = sorted((Path(__file__).parent / "fuzz_cases").glob("*.hex"))
+
+
+def _case(path: Path) -> tuple[str, bytes]:
+    target = path.name.split("--", 1)[0]
+    return target, bytes.fromhex("".join(path.read_text().split()))
+
+
+def test_every_case_names_a_target_and_is_small():
+    assert CASES, "tests/fuzz_cases/ holds no case"
+    for path in CASES:
+        target, data = _case(path)
+        assert target in TARGETS, path.name
+        assert path.stat().st_size < 10_000, path.name
+
+
+def test_a_found_crash_is_a_clean_refusal():
+    """c3d--ezc3d-oserror-parameter-type: ezc3d raised OSError ('Parameter type unrecognized:
+    iostream error'), which read_c3d did not turn into a MarkerFileError;
+    the other c3d cases: see the test below."""
+    for path in CASES:
+        target, data = _case(path)
+        with pytest.raises(FacecastError):
+            TARGETS[target].prepare()(data)
+
+
+def test_a_number_cut_after_its_exponent_sign_is_refused_with_its_line():
+    """face-xml: '-4.03e-' passes the schema's lexical check, and numpy 2's fromstring raised
+    ValueError on it (a traceback) instead of stopping early."""
+    from facecast.codec.face_xml import face_from_xml, face_to_xml
+    from facecast.errors import FaceDefinitionError
+    from tests.test_face_xml import make_face
+
+    text = face_to_xml(make_face()).decode()
+    start = text.index("<displacements>") + len("<displacements>")
+    token = text[start:].split()[0]
+    broken = text[:start] + "\n-4.03188483891414e-" + text[start + 1 + len(token):]
+    with pytest.raises(FaceDefinitionError, match="'-4.03188483891414e-'") as info:
+        face_from_xml(broken.encode(), "face.xml")
+    assert info.value.line == broken[:start].count("\n") + 2
+
+
+@pytest.mark.parametrize("case, message", [
+    ("c3d--description-length-past-record-oom", "parameter record 'ZERO' runs past its end"),
+    ("c3d--negative-record-link-oom", "links backwards"),
+    ("c3d--nested-dimensions-slow", "has dimensions"),
+    ("c3d--text-parameter-without-dimensions-segv", "parameter 'UNITS' has dimensions"),
+    ("c3d--record-link-past-the-file-oom", "runs past the end of the file"),
+    ("c3d--count-without-a-value-segv", "parameter 'USED' has dimensions"),
+    ("c3d--rotation-ratio-hang", "a RATIO of 62720 samples per frame"),
+])
+def test_a_c3d_parameter_section_ezc3d_chokes_on_is_refused_before_it_reads_it(case, message):
+    """Without the check ezc3d allocates gigabytes (the first two, 2.5 KB files), works for
+    seconds (the third: 80 dimensions, one of them 0) or crashes the process with SIGSEGV (the
+    fourth: a text parameter without dimensions), or allocates again (the fifth: a group
+    linking past the end of the file) or crashes again (the sixth: ANALOG:USED with dimensions
+    [0, 0], no value) or hangs (the seventh: ROTATION:RATIO 62720 for 12 frames: > 16 s and
+    1.6 GB); c3d_size_check walks the parameter records
+    first."""
+    from facecast.capture.readers import MarkerFileError, c3d_size_check
+
+    _, data = _case(Path(__file__).parent / "fuzz_cases" / f"{case}.hex")
+    with pytest.raises(MarkerFileError, match=message):
+        c3d_size_check(data, "case.c3d")
