@@ -38,6 +38,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--list", action="store_true", help="list the targets and exit")
     p.add_argument("--seconds", type=float, default=60.0, help="time budget per target "
                    "(default 60)")
+    p.add_argument("--seed", type=int, default=0, help="libFuzzer's random seed (0: a new one "
+                   "each run; a fixed seed repeats the same mutations, as CI does)")
     p.add_argument("--runs", type=int, default=-1, help="stop after this many executions "
                    "(default: no limit)")
     p.add_argument("--corpus", type=Path, help="a folder keeping the corpus (TARGET/ below it "
@@ -150,6 +152,8 @@ def run_one(target: Target, args) -> int:
     flags = [f"-max_total_time={max(1, round(args.seconds))}", f"-runs={args.runs}",
              f"-rss_limit_mb={args.rss_limit_mb}", f"-timeout={max(10, round(5 * target.limit))}",
              f"-artifact_prefix={artifacts.resolve()}/{target.name}-", "-print_final_stats=1"]
+    if args.seed:
+        flags.append(f"-seed={args.seed}")
     if target.max_len:
         flags.append(f"-max_len={target.max_len}")
     print(f"fuzz {target.name}: {target.what}; limit {target.limit:g} s per call, "
@@ -212,6 +216,8 @@ def run_all(args, names: list[str]) -> int:
     for name in names:
         cmd = [sys.executable, "-m", "fuzz", name, "--seconds", str(args.seconds),
                "--runs", str(args.runs), "--rss-limit-mb", str(args.rss_limit_mb)]
+        if args.seed:
+            cmd += ["--seed", str(args.seed)]
         if args.corpus:
             cmd += ["--corpus", str(args.corpus / name)]
         if args.artifacts:

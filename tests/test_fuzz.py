@@ -72,6 +72,7 @@ def prepared(tmp_path_factory):
 def test_the_harness_runs_without_a_finding(prepared, name):
     folder, env = prepared
     proc = subprocess.run([sys.executable, "-m", "fuzz", name, "--seconds", str(BUDGET),
+                           "--seed", "1",  # the same mutations on every run: a finding repeats
                            "--shallow", "--no-generated", "--seeds", str(folder / "seeds" / name),
                            "--corpus", str(folder / "corpus" / name),
                            "--artifacts", str(folder / "artifacts")],
