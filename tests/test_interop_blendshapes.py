@@ -53,7 +53,8 @@ def livelink_text(rows: list[dict[str, float]], start: str = "12:27:47:47.169",
     """A Live Link Face CSV as the app writes it: the header, then per frame the timecode
     HH:MM:SS:FF.fff (frames at 60 per second, a 30 fps take stepping 2), the count 61, 52
     weights with ten decimals and the 9 rotations (real rows: 12:27:47:47.169,
-    ...:49.169)."""
+    ...:49.169). Layout: a real export in alexdjulin/LiveLinkFace-CSV-Retarget-For-Motionbuilder
+    and the writer of JimWest/PyLiveLinkFace (../shared/spec/capture-synthesis.md, section 8)."""
     h, m, s, f = start.split(":")
     ticks = ((int(h) * 60 + int(m)) * 60 + int(s)) * 60 + float(f)
     lines = [",".join(LIVELINK_COLUMNS)]
@@ -213,6 +214,12 @@ def _mp_categories(scores: dict[str, float], python: bool) -> list[dict]:
 
 
 def test_mediapipe_json_layouts(engine):
+    # Layouts: the Face Landmarker result of MediaPipe Tasks, as JSON.stringify writes the web
+    # API's FaceLandmarkerResult (faceBlendshapes: Classifications[], each with categories of
+    # {index, score, categoryName, displayName}, and headIndex/headName), and as the Python
+    # API's FaceLandmarkerResult.face_blendshapes (lists of Category with category_name)
+    # serialised per frame; indices and names from face_blendshapes_graph.cc (index 0
+    # _neutral), per ../shared/spec/capture-synthesis.md section 8.
     js = [{"faceBlendshapes": [{"categories": _mp_categories({"jawOpen": 1.0}, False),
                                 "headIndex": -1, "headName": ""}],
            "timestampMs": 1000 + 33.3 * k} for k in range(2)]
