@@ -4,15 +4,12 @@ locally with one decision; the FAP-stream items keep their behaviour."""
 
 from __future__ import annotations
 
-import asyncio
 import json
-import threading
 
 import pytest
 
 pytest.importorskip("aiohttp")
 
-from aiohttp import web  # noqa: E402
 
 from facecast.adaptation import server as server_mod  # noqa: E402
 from facecast.adaptation.client import FetchError, fetch, fetch_item  # noqa: E402
@@ -35,22 +32,10 @@ def root(tmp_path_factory):
 @pytest.fixture(scope="module")
 def url(root):
     app = server_mod.make_app(root, timeout=60.0)
-    loop = asyncio.new_event_loop()
-    thread = threading.Thread(target=loop.run_forever, daemon=True)
-    thread.start()
+    from tests.loopback import served as on_loopback
 
-    async def start():
-        runner = web.AppRunner(app, handle_signals=False)
-        await runner.setup()
-        site = web.TCPSite(runner, "127.0.0.1", 0)
-        await site.start()
-        return runner
-
-    runner = asyncio.run_coroutine_threadsafe(start(), loop).result(60)
-    yield f"http://127.0.0.1:{runner.addresses[0][1]}"
-    asyncio.run_coroutine_threadsafe(runner.cleanup(), loop).result(60)
-    loop.call_soon_threadsafe(loop.stop)
-    thread.join(60)
+    with on_loopback(app) as port:
+        yield f"http://127.0.0.1:{port}"
 
 
 @pytest.mark.parametrize("profile", ["pc", "phone-svg"])

@@ -4,18 +4,15 @@ Each gets a 4xx or nothing, never a 500 or a traceback in the log."""
 
 from __future__ import annotations
 
-import asyncio
 import json
 import logging
 import socket
-import threading
 import time
 
 import pytest
 
 pytest.importorskip("aiohttp")
 
-from aiohttp import web  # noqa: E402
 
 from facecast.adaptation import server as server_mod  # noqa: E402
 
@@ -33,22 +30,10 @@ def served(tmp_path_factory):
     assert main(["encode", str(root / "a.fap"), "--scalable", "-o", str(root / "a.fba"),
                  "--gbsd", str(root / "a.gbsd.xml"), "-q"]) == 0
     app = server_mod.make_app(root, timeout=TIMEOUT)
-    loop = asyncio.new_event_loop()
-    thread = threading.Thread(target=loop.run_forever, daemon=True)
-    thread.start()
+    from tests.loopback import served as on_loopback
 
-    async def start():
-        runner = web.AppRunner(app, handle_signals=False)
-        await runner.setup()
-        site = web.TCPSite(runner, "127.0.0.1", 0)
-        await site.start()
-        return runner
-
-    runner = asyncio.run_coroutine_threadsafe(start(), loop).result(60)
-    yield runner.addresses[0][1], root
-    asyncio.run_coroutine_threadsafe(runner.cleanup(), loop).result(60)
-    loop.call_soon_threadsafe(loop.stop)
-    thread.join(60)
+    with on_loopback(app) as port:
+        yield port, root
 
 
 @pytest.fixture(scope="module")

@@ -10,10 +10,8 @@ it skips, saying so.
 
 from __future__ import annotations
 
-import asyncio
 import http.client
 import json
-import threading
 import urllib.error
 import urllib.request
 from importlib import resources
@@ -24,7 +22,6 @@ import pytest
 
 pytest.importorskip("aiohttp")
 
-from aiohttp import web  # noqa: E402
 
 from facecast.adaptation.context import PROFILES  # noqa: E402
 from facecast.animation.engine import Deformer  # noqa: E402
@@ -83,22 +80,10 @@ def player_face():
 @pytest.fixture(scope="module")
 def url(root, player_face):
     app = make_app(root, face=player_face, timeout=120.0)
-    loop = asyncio.new_event_loop()
-    thread = threading.Thread(target=loop.run_forever, daemon=True)
-    thread.start()
+    from tests.loopback import served as on_loopback
 
-    async def start():
-        runner = web.AppRunner(app, handle_signals=False)
-        await runner.setup()
-        site = web.TCPSite(runner, "127.0.0.1", 0)
-        await site.start()
-        return runner
-
-    runner = asyncio.run_coroutine_threadsafe(start(), loop).result(60)
-    yield f"http://127.0.0.1:{runner.addresses[0][1]}"
-    asyncio.run_coroutine_threadsafe(runner.cleanup(), loop).result(60)
-    loop.call_soon_threadsafe(loop.stop)
-    thread.join(60)
+    with on_loopback(app) as port:
+        yield f"http://127.0.0.1:{port}"
 
 
 def get(url: str) -> tuple[int, str, bytes, dict]:

@@ -126,8 +126,8 @@ if TYPE_CHECKING:
 # importing this module (for the serve command) costs little.
 
 __all__ = ["ENGINE_LOCK", "ITEM_NAME", "AdaptedItem", "ContentRoot", "HTTPProblem",
-           "adapted_item", "app_stats", "attribute_number", "interface", "make_app", "serve",
-           "serve_app", "valid_name"]
+           "adapted_item", "app_stats", "attach_pool", "attribute_number", "interface", "make_app",
+           "serve", "serve_app", "valid_name"]
 
 log = logging.getLogger("facecast.server")
 
@@ -934,6 +934,20 @@ async def _face(request: web.Request) -> web.Response:
 
 
 # ---------------------------------------------------------------------------- the application
+def attach_pool(app: web.Application, holder, workers: int, prefix: str) -> None:
+    """Give ``holder.pool`` a pool of ``workers`` threads while the application runs."""
+    async def start(_app: web.Application) -> None:
+        holder.pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix=prefix)
+
+    async def stop(_app: web.Application) -> None:
+        if holder.pool is not None:
+            holder.pool.shutdown(wait=False, cancel_futures=True)
+            holder.pool = None
+
+    app.on_startup.append(start)
+    app.on_cleanup.append(stop)
+
+
 def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
              cache_items: int = 64, workers: int = 2) -> web.Application:
     """The adaptation server's aiohttp application for a content root."""
@@ -960,17 +974,7 @@ def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
                           client_max_size=max_body + 1)
     app[_app_key()] = state
 
-    async def start(_app: web.Application) -> None:
-        state.pool = ThreadPoolExecutor(max_workers=workers,
-                                        thread_name_prefix="facecast-adapt")
-
-    async def stop(_app: web.Application) -> None:
-        if state.pool is not None:
-            state.pool.shutdown(wait=False, cancel_futures=True)
-            state.pool = None
-
-    app.on_startup.append(start)
-    app.on_cleanup.append(stop)
+    attach_pool(app, state, workers, "facecast-adapt")
     app.router.add_get("/", _interface)
     app.router.add_get("/health", _health)
     app.router.add_get("/items", _items)

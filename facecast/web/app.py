@@ -244,17 +244,7 @@ def make_app(root: Path, *, face: FaceModel | None = None, max_body: int = 256 *
     player = _Player(face, float(timeout), cache_items, workers)
     app[_key()] = player
 
-    async def start(_app: web.Application) -> None:
-        player.pool = ThreadPoolExecutor(max_workers=workers,
-                                         thread_name_prefix="facecast-player")
-
-    async def stop(_app: web.Application) -> None:
-        if player.pool is not None:
-            player.pool.shutdown(wait=False, cancel_futures=True)
-            player.pool = None
-
-    app.on_startup.append(start)
-    app.on_cleanup.append(stop)
+    server.attach_pool(app, player, workers, "facecast-player")
     app.router.add_get("/player", _page)
     app.router.add_get("/player/profiles", _profiles)
     app.router.add_get("/player/static/{path:.+}", _static)
