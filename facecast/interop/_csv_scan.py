@@ -136,3 +136,23 @@ def scan_rows(body: bytes, starts: np.ndarray, ends: np.ndarray, width: int,
     if len(starts):
         _rows(a, starts, ends, colon, out, status, _POW10)
     return out, status
+
+
+def check_rows(data: bytes, starts: np.ndarray, ends: np.ndarray, status: np.ndarray,
+               names: list[str], path) -> None:
+    """Raise InteropFormatError for the first row ``scan_rows`` could not read whole: its
+    column count, or the column that is not a number, with its line."""
+    from facecast.interop.arkit import InteropFormatError
+
+    bad = np.flatnonzero(status != len(names))
+    if not bad.size:
+        return
+    r = int(bad[0])
+    line = data.count(b"\n", 0, int(starts[r])) + 1
+    fields = data[starts[r]:ends[r]].decode("utf-8", "replace").rstrip("\r").split(",")
+    if len(fields) != len(names):
+        raise InteropFormatError(f"row {r + 1} has {len(fields)} columns; the header has "
+                                 f"{len(names)}", path, line)
+    k = -1 - int(status[r]) if status[r] < 0 else 0
+    raise InteropFormatError(f"row {r + 1}, column {k + 1} ({names[k]}): "
+                             f"{fields[k].strip()!r} is not a number", path, line)

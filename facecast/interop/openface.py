@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from facecast.interop._csv_scan import line_bounds, scan_rows
+from facecast.interop._csv_scan import check_rows, line_bounds, scan_rows
 from facecast.interop.arkit import (
     ARKIT_NAMES,
     EYE_FAPS,
@@ -100,17 +100,7 @@ def parse_openface(data: bytes, path: str | os.PathLike = "<data>") -> FapSequen
     keep = starts >= body_start
     starts, ends = starts[keep], ends[keep]
     values, status = scan_rows(data, starts, ends, len(names))
-    bad = np.flatnonzero(status != len(names))
-    if bad.size:
-        r = int(bad[0])
-        line = data.count(b"\n", 0, int(starts[r])) + 1
-        fields = data[starts[r]:ends[r]].decode("utf-8", "replace").rstrip("\r").split(",")
-        if len(fields) != len(names):
-            raise InteropFormatError(f"row {r + 1} has {len(fields)} columns; the header has "
-                                     f"{len(names)}", path, line)
-        k = -1 - int(status[r]) if status[r] < 0 else 0
-        raise InteropFormatError(f"row {r + 1}, column {k + 1} ({names[k]}): "
-                                 f"{fields[k].strip()!r} is not a number", path, line)
+    check_rows(data, starts, ends, status, names, path)
     rows = np.arange(len(values))
     if "face_id" in col and len(values):
         ids = values[:, col["face_id"]]
