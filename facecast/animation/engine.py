@@ -23,7 +23,15 @@ from facecast.mpeg4.visemes import (
 #: then rotations of parts (eyeballs), then the head (FAP 48-50) on every mesh. Within a stage
 #: rotations about one mesh go roll, pitch, yaw (R = R_yaw R_pitch R_roll).
 HEAD_FAPS = (48, 49, 50)
-_ROTATION_ORDER = {50: 0, 48: 1, 49: 2, 25: 0, 26: 0, 23: 1, 24: 1}
+#: The order of rotations about one mesh within a stage: roll, then pitch, then yaw.
+ROTATION_ORDER = {50: 0, 48: 1, 49: 2, 25: 0, 26: 0, 23: 1, 24: 1}
+
+
+def transform_key(fap: int, field: str) -> tuple[int, int, int]:
+    """Where a FAP's rigid transform comes in the engine's order: stage, rotation order, FAP."""
+    stage = 2 if fap in HEAD_FAPS else (1 if field == "rotation" else 0)
+    return stage, ROTATION_ORDER.get(fap, fap), fap
+
 BATCH = 256
 _KINDS = {"translation": 0, "scale": 1, "rotation": 2}
 #: A bound standing for "no border": finite, so the kernels' fast maths stays exact.
@@ -123,16 +131,14 @@ class Deformer:
         rows = []
         for t in tables:
             for tr in t.transforms:
-                stage = 2 if t.fap in HEAD_FAPS else (1 if tr.field == "rotation" else 0)
                 vec = np.zeros(4)
                 value = np.asarray(getattr(tr, tr.field), float)
                 vec[:len(value)] = value
                 if tr.field == "rotation":
                     vec[:3] /= np.linalg.norm(vec[:3])
                 center = tr.center if tr.center is not None else np.zeros(3)
-                rows.append(((stage, _ROTATION_ORDER.get(t.fap, t.fap), t.fap),
-                             table_column(t), names.index(tr.mesh), _KINDS[tr.field], vec,
-                             center))
+                rows.append((transform_key(t.fap, tr.field), table_column(t),
+                             names.index(tr.mesh), _KINDS[tr.field], vec, center))
         rows.sort(key=lambda r: r[0])
         self._tr_fap = np.array([r[1] for r in rows], dtype=np.int64)
         self._tr_mesh = np.array([r[2] for r in rows], dtype=np.int64)

@@ -21,11 +21,12 @@ import numpy as np
 
 from facecast.animation.engine import (
     EXPRESSION_COLUMNS,
-    HEAD_FAPS,
     N_COLUMNS,
+    ROTATION_ORDER,
     VISEME_COLUMNS,
     selected_tables,
     table_column,
+    transform_key,
 )
 from facecast.model.face_model import FaceModel
 from facecast.mpeg4.faps import FAPS, NUM_FAPS
@@ -34,9 +35,6 @@ from facecast.mpeg4.visemes import BLEND_MAX, INTENSITY_MAX
 __all__ = ["ROTATION_ORDER", "Rig", "Step", "Target", "column_name", "engine_values",
            "quaternion"]
 
-#: The order of rotations about one mesh within a stage, as the engine applies them
-#: (facecast.animation.engine: R = R_yaw R_pitch R_roll): roll, then pitch, then yaw.
-ROTATION_ORDER: dict[int, int] = {50: 0, 48: 1, 49: 2, 25: 0, 26: 0, 23: 1, 24: 1}
 _UNIDIRECTIONAL = np.array([f.index for f in FAPS if f.bidirectional is False])
 
 
@@ -164,15 +162,14 @@ class Rig:
         rows: dict[str, list] = {name: [] for name in face.meshes}
         for t in tables:
             for tr in t.transforms:
-                stage = 2 if t.fap in HEAD_FAPS else (1 if tr.field == "rotation" else 0)
                 vec = np.zeros(4)
                 value = np.asarray(getattr(tr, tr.field), float)
                 vec[:len(value)] = value
                 if tr.field == "rotation":
                     vec[:3] /= np.linalg.norm(vec[:3])
                 center = tr.center if tr.center is not None else np.zeros(3)
-                rows[tr.mesh].append(((stage, ROTATION_ORDER.get(t.fap, t.fap), t.fap),
-                                      tr.field, table_column(t), tuple(vec),
+                rows[tr.mesh].append((transform_key(t.fap, tr.field), tr.field,
+                                      table_column(t), tuple(vec),
                                       tuple(float(c) for c in center)))
         for name, mine in rows.items():
             mine.sort(key=lambda r: r[0])

@@ -36,7 +36,13 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
-from facecast.animation.engine import N_COLUMNS, Deformer, selected_tables, table_column
+from facecast.animation.engine import (
+    N_COLUMNS,
+    Deformer,
+    selected_tables,
+    table_column,
+    transform_key,
+)
 from facecast.errors import FacecastError
 from facecast.jit import njit
 from facecast.model.fap_sequence import FapSequence
@@ -54,8 +60,6 @@ TILE = 16
 _STACK_LIMIT = 32767
 #: Frames positioned per batch by render_animation.
 BATCH = 256
-_HEAD_FAPS = (48, 49, 50)
-_ROTATION_ORDER = {50: 0, 48: 1, 49: 2, 25: 0, 26: 0, 23: 1, 24: 1}
 _OPEN = 1e300
 
 
@@ -401,9 +405,8 @@ class Warp2DPlayer:
         transforms = []
         for t in tables:
             for tr in t.transforms:
-                stage = 2 if t.fap in _HEAD_FAPS else (1 if tr.field == "rotation" else 0)
-                transforms.append(((stage, _ROTATION_ORDER.get(t.fap, t.fap), t.fap),
-                                   table_column(t), self.slices[tr.mesh], tr))
+                transforms.append((transform_key(t.fap, tr.field), table_column(t),
+                                   self.slices[tr.mesh], tr))
         transforms.sort(key=lambda r: r[0])
         self._transforms = [(col, sl, tr) for _, col, sl, tr in transforms]
         self._unidirectional = np.array([f.index for f in FAPS if f.bidirectional is False])
