@@ -16,6 +16,7 @@ from pathlib import Path
 
 from fuzz.support import SETUP_ENV, scratch_dir
 from fuzz.targets import TARGETS, Target, errors_of
+from fuzz.xml_mutator import crossover_xml, mutate_xml
 
 #: libFuzzer's memory bound for one harness process (RSS, MB); facecast with numpy, lxml,
 #: numba and trimesh loaded starts near 250 MB
@@ -53,6 +54,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--summary", type=Path, help="'all': write the figures as JSON here")
     p.add_argument("--shallow", action="store_true", help="instrument facecast only, not the "
                    "foreign parsers some targets also instrument (trimesh): a faster start")
+    p.add_argument("--mutator", choices=("auto", "bytes", "xml"), default="auto",
+                   help="auto (default): tree mutations beside libFuzzer's byte mutations for "
+                   "the XML targets, bytes alone for the others; bytes or xml force one")
     p.add_argument("--no-generated", action="store_true",
                    help="skip the generated seeds (fuzz/seeds.py)")
     return p
@@ -156,10 +160,16 @@ def run_one(target: Target, args) -> int:
         flags.append(f"-seed={args.seed}")
     if target.max_len:
         flags.append(f"-max_len={target.max_len}")
+    mutator = target.structure if args.mutator == "auto" else args.mutator
     print(f"fuzz {target.name}: {target.what}; limit {target.limit:g} s per call, "
-          f"{args.rss_limit_mb} MB; corpus {corpus}; seeds {', '.join(map(str, seeds))}",
-          file=sys.stderr, flush=True)
-    atheris.Setup([sys.argv[0], *flags, str(corpus), *map(str, seeds)], entry)
+          f"{args.rss_limit_mb} MB; mutator {mutator}; corpus {corpus}; seeds "
+          f"{', '.join(map(str, seeds))}", file=sys.stderr, flush=True)
+    extra = {}
+    if mutator == "xml":
+        extra = {"custom_mutator": lambda data, max_size, seed:
+                 mutate_xml(data, max_size, seed, atheris.Mutate),
+                 "custom_crossover": crossover_xml}
+    atheris.Setup([sys.argv[0], *flags, str(corpus), *map(str, seeds)], entry, **extra)
     atheris.Fuzz()
     return 0
 
@@ -222,7 +232,7 @@ def run_all(args, names: list[str]) -> int:
             cmd += ["--corpus", str(args.corpus / name)]
         if args.artifacts:
             cmd += ["--artifacts", str(args.artifacts)]
-        cmd.append("--no-generated")
+        cmd += ["--no-generated", "--mutator", args.mutator]
         if args.shallow:
             cmd.append("--shallow")
         if not args.no_generated:

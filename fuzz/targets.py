@@ -37,6 +37,10 @@ class Target:
     max_len: int = 0  # 0: libFuzzer's default (the largest seed)
     instrument: tuple[str, ...] = ("facecast",)  # packages whose coverage guides the fuzzer
     errors: tuple[type[BaseException], ...] = field(default=())
+    # "xml": tree mutations as well (fuzz/xml_mutator.py). Not for the face definitions: their
+    # seeds are 160-220 kB, which the tree edits parse and write at 15 calls/s against 85-95 for
+    # byte mutations, and 20 s runs reached fewer features (docs/reliability.md)
+    structure: str = "bytes"
 
     def seed_dirs(self) -> list[Path]:
         """The shared-data folders of this target that exist here."""
@@ -232,11 +236,12 @@ TARGETS: dict[str, Target] = {t.name: t for t in (
     Target("face-xml", "face definition XML (face_from_xml)", _face_xml, 3.0),
     Target("face2d-xml", "2D face XML (face2d_from_xml)", _face2d_xml, 3.0),
     Target("fdp", ".fdp stream (fdp_outline, decode_fdp)", _fdp, 2.0),
-    Target("didl", "Digital Item (item_from_xml)", _didl, 2.0),
-    Target("gbsdtobin", "gBSD and gBSDtoBin (resolve_addresses, gbsd_to_bin)", _gbsdtobin, 2.0),
-    Target("ued", "usage environment (context_from_xml)", _ued, 2.0),
-    Target("aqos", "AQoS (aqos_from_xml)", _aqos, 2.0),
-    Target("ucd", "UCD (ucd_from_xml)", _ucd, 2.0),
+    Target("didl", "Digital Item (item_from_xml)", _didl, 2.0, structure="xml"),
+    Target("gbsdtobin", "gBSD and gBSDtoBin (resolve_addresses, gbsd_to_bin)", _gbsdtobin, 2.0,
+           structure="xml"),
+    Target("ued", "usage environment (context_from_xml)", _ued, 2.0, structure="xml"),
+    Target("aqos", "AQoS (aqos_from_xml)", _aqos, 2.0, structure="xml"),
+    Target("ucd", "UCD (ucd_from_xml)", _ucd, 2.0, structure="xml"),
     Target("mesh-obj", "mesh file, OBJ (load_meshes, trimesh)", _mesh(".obj"), 3.0,
            instrument=("facecast", "trimesh")),
     Target("mesh-ply", "mesh file, PLY (load_meshes, trimesh)", _mesh(".ply"), 3.0,
