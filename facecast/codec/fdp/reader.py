@@ -279,7 +279,8 @@ def decode_fdp(data: bytes, path: str | os.PathLike | None = None) -> ScalableFa
                 if coding == STORED:
                     b = Reader(data, path, at + BLOCK.size, r.pos)
                 elif coding == DEFLATED:
-                    b = Reader(_inflate(data[at + BLOCK.size:r.pos], r, at, k, m), path)
+                    body = inflate(data[at + BLOCK.size:r.pos], r, at, f"block L{k} M{m}")
+                    b = Reader(body, path)
                 else:
                     raise r.error(f"block L{k} M{m}: unknown coding {coding}", at + 2)
                 _read_block(b, st, k, m, box, tables, fat)
@@ -300,7 +301,9 @@ def decode_fdp(data: bytes, path: str | os.PathLike | None = None) -> ScalableFa
                 if coding == STORED:
                     b = Reader(data, path, at + POSITIONS.size, r.pos)
                 else:
-                    b = Reader(_inflate(data[at + POSITIONS.size:r.pos], r, at, k, m), path)
+                    body = inflate(data[at + POSITIONS.size:r.pos], r, at,
+                                   f"position block P{k} M{m}")
+                    b = Reader(body, path)
                 st.placed[k] = _read_positions(b, st, k, m, box)
                 if b.pos != b.end:
                     raise b.error(f"position block P{k} M{m} has {b.end - b.pos} bytes after "
@@ -316,15 +319,16 @@ def decode_fdp(data: bytes, path: str | os.PathLike | None = None) -> ScalableFa
                      name, box, path)
 
 
-def _inflate(body: bytes, r: Reader, at: int, k: int, m: int) -> bytes:
-    """A deflated block's body, inflated (an error at the block when it is damaged)."""
+def inflate(body: bytes, r: Reader, at: int, where: str) -> bytes:
+    """A deflated body of the unit ``where`` at byte ``at``, inflated (an error naming it
+    when it is damaged, incomplete, too large or followed by other bytes)."""
     inflater = zlib.decompressobj()
     try:
         out = inflater.decompress(body, MAX_INFLATED)
     except zlib.error as exc:
-        raise r.error(f"block L{k} M{m}: its deflated body is damaged ({exc})", at) from None
+        raise r.error(f"{where}: its deflated body is damaged ({exc})", at) from None
     if inflater.unconsumed_tail or not inflater.eof or inflater.unused_data:
-        raise r.error(f"block L{k} M{m}: its deflated body is incomplete, too large or "
+        raise r.error(f"{where}: its deflated body is incomplete, too large or "
                       "followed by other bytes", at)
     return out
 

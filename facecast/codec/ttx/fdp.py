@@ -24,7 +24,6 @@ from facecast.codec.fdp.layout import (
     FIXED,
     LEVEL,
     MAGIC,
-    MAX_INFLATED,
     MESH_COLORS,
     MESH_UV,
     ORIGINS,
@@ -36,7 +35,7 @@ from facecast.codec.fdp.layout import (
     Reader,
     index_dtype,
 )
-from facecast.codec.fdp.reader import fdp_outline
+from facecast.codec.fdp.reader import fdp_outline, inflate
 from facecast.codec.fdp.writer import DEFLATE_LEVEL
 from facecast.codec.ttx.xmlio import (
     TTX_VERSION,
@@ -311,14 +310,7 @@ def fdp_root(data: bytes, path: str | os.PathLike | None = None) -> Element:
             if name not in ("tag", "length"):
                 el.set(name, CODINGS[coding] if name == "coding" else str(head[name]))
         if coding == DEFLATED:
-            inflater = zlib.decompressobj()
-            try:
-                body = inflater.decompress(raw, MAX_INFLATED)
-            except zlib.error as exc:
-                raise r.error(f"{where}: its deflated body is damaged ({exc})", at) from None
-            if inflater.unconsumed_tail or not inflater.eof or inflater.unused_data:
-                raise r.error(f"{where}: its deflated body is incomplete, too large or "
-                              "followed by other bytes", at)
+            body = inflate(raw, r, at, where)
             b = Reader(body, path)
         else:
             b = Reader(data, path, body_at, body_at + length)
