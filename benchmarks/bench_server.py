@@ -41,9 +41,9 @@ def _ued(bits: int) -> bytes:
     return re.sub(rb'average="1200"', f'average="{bits}"'.encode(), text)
 
 
-def _start_server(root: Path, workers: int, cache_items: int) -> tuple[subprocess.Popen, str]:
+def _start_server(root: Path, threads: int, cache_items: int) -> tuple[subprocess.Popen, str]:
     code = ("import sys; from facecast.adaptation.server import serve; "
-            f"serve({str(root)!r}, port=0, workers={workers}, cache_items={cache_items}, "
+            f"serve({str(root)!r}, port=0, threads={threads}, cache_items={cache_items}, "
             "timeout=300.0, on_ready=lambda url: print(url, flush=True))")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
                             stderr=subprocess.DEVNULL, text=True, cwd=REPO)
@@ -111,7 +111,7 @@ def main() -> None:
     parser.add_argument("--requests", type=int, default=400, help="cached requests")
     parser.add_argument("--uncached", type=int, default=60, help="uncached requests")
     parser.add_argument("--seconds", type=float, default=600.0, help="stream length")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=2, help="adaptation threads")
     args = parser.parse_args()
 
     seq = talking_face(args.seconds)
@@ -138,9 +138,10 @@ def main() -> None:
         (root / "talk.fba").write_bytes(data)
         (root / "talk.gbsd.xml").write_bytes(gbsd)
         (root / "talk.aqos.xml").write_bytes(aqos)
-        proc, url = _start_server(root, args.workers, 64)
+        proc, url = _start_server(root, args.threads, 64)
         try:
-            print(f"server: {url}, {args.workers} workers, {args.clients} concurrent clients")
+            print(f"server: {url}, {args.threads} adaptation threads, {args.clients} "
+                  "concurrent clients")
             # warm: load the item, compute one variant per profile
             asyncio.run(_run(url, [(p, None) for p in PROFILES], 1))
             jobs = [(PROFILES[i % len(PROFILES)], None) for i in range(args.requests)]

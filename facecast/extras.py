@@ -10,6 +10,7 @@ from facecast.errors import FacecastError
 #: The extras of pyproject.toml, by the module each brings, and the feature it serves.
 EXTRAS: dict[str, tuple[str, str]] = {
     "aiohttp": ("server", "the adaptation server and its client"),
+    "gunicorn": ("server", "the server's worker processes (serve --workers)"),
     "pygame": ("window", "the window player and its keys"),
 }
 

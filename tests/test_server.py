@@ -330,11 +330,12 @@ def test_the_lru_is_bounded_and_follows_the_files(tmp_path, items):
             ["miss", "miss", "hit", "miss"]
         assert cache("pc") == "miss"  # evicted
         assert running.stats()["cached"] == 2
-        # a changed file is a new item: its variants are computed again
+        # variants are named by the item's content: a touched file with the same bytes keeps
+        # them (it is hashed again), a changed file is a new item, its variants made anew
         stream = root / "talk.fba"
         st = stream.stat()
         os.utime(stream, ns=(st.st_atime_ns, st.st_mtime_ns + 5_000_000_000))
-        assert cache("pc") == "miss"
+        assert cache("pc") == "hit"
         _write_item(root, items["all"], "talk")  # now another stream altogether
         reply = get(running, "/items/talk?context=pc")
         assert reply.headers["X-Facecast-Cache"] == "miss"
@@ -665,7 +666,7 @@ def test_make_app_checks_its_arguments(tmp_path):
     with pytest.raises(FacecastError, match="folder"):
         server_mod.make_app(tmp_path / "file")
     for bad in ({"max_body": 0}, {"timeout": -1}, {"timeout": float("nan")},
-                {"cache_items": -1}, {"workers": 0}):
+                {"cache_items": -1}, {"threads": 0}):
         with pytest.raises(FacecastError):
             server_mod.make_app(tmp_path, **bad)
 

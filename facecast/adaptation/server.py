@@ -47,14 +47,30 @@ Endpoints (every error is JSON ``{"error": message}``, never a traceback)
     else (logged, generic message).
 
 Caching and concurrency
-    Adapted variants live in an LRU of ``cache_items`` entries keyed by (item name, the item
-    files' (mtime_ns, size), the profile name or a SHA-256 of the UED body, loa, fps); 0
-    disables it. Identical requests in flight share one asyncio future, so a variant is
-    computed once however many clients ask for it at the same moment. Item loading (file
-    reads, compute_aqos) and adaptation run in a ThreadPoolExecutor of ``workers`` threads
-    through ``loop.run_in_executor``: the event loop only parses requests, looks up caches and
-    writes responses. A request that times out gets 503 at once; its computation (threads
-    cannot be cancelled) finishes in the pool and its result still enters the cache.
+    A variant is named by a key (facecast.adaptation.variant_cache.variant_key) over the
+    item's content digest (``item_digest``: a SHA-256 of its files' SHA-256s, hashed once per
+    change of their (mtime_ns, size), so a touched file with the same bytes keeps its
+    variants and two machines with the same files share keys), the context (a profile's name
+    and the digest of its UED, or the SHA-256 of the UED body), loa and fps. Two levels hold
+    variants under that one key, so they cannot disagree: an in-memory LRU of
+    ``cache_items`` variants (0: none), and, with ``cache_dir``, the disk cache of
+    facecast.adaptation.variant_cache (one entry per answer: stream, gBSD, face; shared by any
+    number of processes and machines; at most ``cache_size`` bytes). Without ``cache_dir``
+    variants live in memory only. A miss is adapted once per process however many clients
+    ask for it at the same moment (identical requests in flight share one asyncio future);
+    its answers are written to the disk cache before the first of them is sent, so another
+    process asked next finds them. The disk is read in a pool of its own (``facecast-cache``
+    threads), as are the content digests and the eviction passes after writes. Item loading
+    (file reads, compute_aqos) and adaptation run in a ThreadPoolExecutor of ``threads``
+    threads through ``loop.run_in_executor``: the event loop only parses requests, looks up
+    the memory cache and writes responses. A request that times out gets 503 at once; its
+    computation (threads cannot be cancelled) finishes in the pool and its result still
+    enters the caches.
+
+    What else the server keeps (items read, AQoS computed from a stream, parsed Digital
+    Items, profile contexts) is a function of the content root's files and the package's
+    data, kept per process; so any number of processes serving one root (facecast.web.workers
+    runs them under gunicorn) give the same bytes for the same request.
 
 Thread safety of the engine (lxml / libxslt)
     The engine caches its compiled packaged stylesheet (``transform.package_stylesheet``, a
@@ -113,6 +129,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from facecast.adaptation.formats import ADAPTATION_FORMATS
+from facecast.adaptation.variant_cache import VariantCache, entry_key, variant_key
 from facecast.codec.formats import CODEC_FORMATS, HEAD_BYTES, FileFormat, FormatRegistry, article
 from facecast.errors import FacecastError, FileLocatedError
 from facecast.extras import require
@@ -125,9 +142,10 @@ if TYPE_CHECKING:
 # aiohttp and the engine (numpy, scipy, lxml) are imported where they are used, so that
 # importing this module (for the serve command) costs little.
 
-__all__ = ["ENGINE_LOCK", "ITEM_NAME", "AdaptedItem", "ContentRoot", "HTTPProblem",
-           "adapted_item", "app_stats", "attach_pool", "attribute_number", "interface", "make_app",
-           "serve", "serve_app", "valid_name"]
+__all__ = ["CACHE_SIZE", "ENGINE_LOCK", "ITEM_NAME", "KEEPALIVE", "KINDS", "AdaptedItem",
+           "ContentRoot", "HTTPProblem", "adapted_item", "app_stats", "attach_pool",
+           "attribute_number", "check_limits", "interface", "item_digest", "make_app", "serve",
+           "serve_app", "server_url", "valid_name"]
 
 log = logging.getLogger("facecast.server")
 
@@ -268,6 +286,7 @@ class Item:
     gbsd: bytes
     aqos: object  # decision.Aqos
     signature: Signature
+    digest: str = ""  # the content digest of the bytes it was read from (item_digest)
 
     def listing(self) -> dict:
         attrs = getattr(self.aqos, "attributes", {}) or {}
@@ -288,6 +307,7 @@ class _DidlFiles:
     parts: dict[str, Path]
     item: object  # didl.DigitalItem
     signature: tuple
+    didl_sha: bytes = b""  # the SHA-256 of the item file the item was parsed from
 
 
 @dataclass(frozen=True)
@@ -298,6 +318,7 @@ class DidlItem:
     item: object  # didl.DigitalItem
     parts: dict  # role -> (bytes, gbsd bytes, decision.Aqos)
     signature: tuple
+    digest: str = ""  # the content digest of the bytes it was read from (item_digest)
 
     def listing(self) -> dict:
         attrs = getattr(self.parts["animation"][2], "attributes", {}) or {}
@@ -317,7 +338,7 @@ class ContentRoot:
     """The items of a folder, never reading anything outside it."""
 
     def __init__(self, root: str | os.PathLike) -> None:
-        self._items: dict[str, tuple[tuple[int, int], object]] = {}
+        self._items: dict[str, tuple[tuple[int, int], object, bytes]] = {}
         try:
             self.root = Path(root).resolve(strict=True)
         except (OSError, RuntimeError) as exc:
@@ -371,12 +392,13 @@ class ContentRoot:
         cached = self._items.get(name)
         if cached is None or cached[0] != version:
             try:
-                item = item_from_xml(_read_regular(path, self.root), name + DIDL_SUFFIX)
+                text = _read_regular(path, self.root)
+                item = item_from_xml(text, name + DIDL_SUFFIX)
             except (_Gone, DigitalItemError) as exc:
                 item = exc if isinstance(exc, DigitalItemError) else None
             if item is None:
                 return None
-            self._items[name] = cached = (version, item)
+            self._items[name] = cached = (version, item, hashlib.sha256(text).digest())
             while len(self._items) > _ITEM_CACHE:
                 self._items.pop(next(iter(self._items)))
         item = cached[1]
@@ -392,7 +414,7 @@ class ContentRoot:
                                         "inside the content root")
                 parts[ref] = inside[0]
                 signature.append((inside[1].st_mtime_ns, inside[1].st_size))
-        return _DidlFiles(path, parts, item, tuple(signature))
+        return _DidlFiles(path, parts, item, tuple(signature), cached[2])
 
     def names(self) -> list[str]:
         """The names of the items in the root, sorted."""
@@ -444,15 +466,43 @@ def _load_item(root: ContentRoot, name: str, files: _Files | _DidlFiles) -> Item
 
     if isinstance(files, _DidlFiles):
         return _load_didl_item(root, name, files)
-    data = _checked_kind(_read_regular(files.stream, root.root), "fba", name + STREAM_SUFFIX)
-    gbsd = _checked_kind(_read_regular(files.gbsd, root.root), "gbsd", name + GBSD_SUFFIX)
+    blobs = _item_blobs(root, files)
+    data = _checked_kind(blobs["stream"], "fba", name + STREAM_SUFFIX)
+    gbsd = _checked_kind(blobs["gbsd"], "gbsd", name + GBSD_SUFFIX)
     if files.aqos is not None:
-        shipped = _checked_kind(_read_regular(files.aqos, root.root), "aqos",
-                                name + AQOS_SUFFIX)
+        shipped = _checked_kind(blobs["aqos"], "aqos", name + AQOS_SUFFIX)
         aqos = aqos_from_xml(shipped, name + AQOS_SUFFIX)
     else:
         aqos = compute_aqos(data, name + STREAM_SUFFIX)
-    return Item(name, data, gbsd, aqos, files.signature)
+    return Item(name, data, gbsd, aqos, files.signature, item_digest(name, files, blobs))
+
+
+def _item_blobs(root: ContentRoot, files: _Files | _DidlFiles) -> dict[str, bytes]:
+    """The bytes of every file of an item (a Digital Item's parts by reference)."""
+    if isinstance(files, _DidlFiles):
+        return {ref: _read_regular(path, root.root) for ref, path in files.parts.items()}
+    blobs = {"stream": _read_regular(files.stream, root.root),
+             "gbsd": _read_regular(files.gbsd, root.root)}
+    if files.aqos is not None:
+        blobs["aqos"] = _read_regular(files.aqos, root.root)
+    return blobs
+
+
+def item_digest(name: str, files: _Files | _DidlFiles, blobs: Mapping[str, bytes]) -> str:
+    """The content digest of an item: a SHA-256 over its name and its files' SHA-256s (the
+    same on any machine holding the same files, whatever their times)."""
+    digest = hashlib.sha256(b"facecast-item\0" + name.encode() + b"\0")
+    pieces = {label: hashlib.sha256(data).digest() for label, data in blobs.items()}
+    if isinstance(files, _DidlFiles):
+        pieces["\0didl"] = files.didl_sha
+    for label in sorted(pieces):
+        digest.update(label.encode() + b"\0" + pieces[label])
+    return digest.hexdigest()
+
+
+def _content_digest(root: ContentRoot, name: str, files: _Files | _DidlFiles) -> str:
+    """An item's content digest, reading its files (a worker thread)."""
+    return item_digest(name, files, _item_blobs(root, files))
 
 
 def _load_didl_item(root: ContentRoot, name: str, files: _DidlFiles) -> DidlItem:
@@ -462,18 +512,17 @@ def _load_didl_item(root: ContentRoot, name: str, files: _DidlFiles) -> DidlItem
     from facecast.adaptation.mesh import mesh_aqos
 
     parts = {}
+    blobs = _item_blobs(root, files)
     for stream in files.item.streams:
         kind = "fba" if stream.role == "animation" else "fdp"
-        data = _read_regular(files.parts[stream.ref], root.root)
+        data = blobs[stream.ref]
         if kind in ITEM_FORMATS:
             data = _checked_kind(data, kind, stream.ref)
         if stream.gbsd is None:
             raise FacecastError(f"{name}{DIDL_SUFFIX}: the {stream.role} stream has no gBSD")
-        gbsd = _checked_kind(_read_regular(files.parts[stream.gbsd], root.root), "gbsd",
-                             stream.gbsd)
+        gbsd = _checked_kind(blobs[stream.gbsd], "gbsd", stream.gbsd)
         if stream.aqos is not None:
-            text = _checked_kind(_read_regular(files.parts[stream.aqos], root.root), "aqos",
-                                 stream.aqos)
+            text = _checked_kind(blobs[stream.aqos], "aqos", stream.aqos)
             aqos = aqos_from_xml(text, stream.aqos)
         elif stream.role == "animation":
             aqos = compute_aqos(data, stream.ref)
@@ -483,7 +532,8 @@ def _load_didl_item(root: ContentRoot, name: str, files: _DidlFiles) -> DidlItem
     if set(parts) != {"face", "animation"}:
         raise FacecastError(f"{name}{DIDL_SUFFIX}: a Digital Item served needs a face and an "
                             "animation stream")
-    return DidlItem(name, files.item, parts, files.signature)
+    return DidlItem(name, files.item, parts, files.signature,
+                    item_digest(name, files, blobs))
 
 
 def _checked_kind(data: bytes, expected: str, shown: str) -> bytes:
@@ -496,12 +546,29 @@ def _checked_kind(data: bytes, expected: str, shown: str) -> bytes:
 
 
 # ---------------------------------------------------------------------------- adaptation
+#: The answers of one variant: the adapted stream, its gBSD, a Digital Item's cut face.
+KINDS = ("stream", "gbsd", "face")
+_DECISION_HEADER = "X-Facecast-Decision"
+
+
 @dataclass(frozen=True)
 class _Variant:
-    bitstream: bytes
-    gbsd: bytes
+    """Some or all of the answers of one adapted variant, and its decision."""
+
     decision: str  # compact JSON of Adaptation.summary()
-    face: bytes | None = None  # a Digital Item's face, cut to the chosen level
+    parts: Mapping[str, bytes]  # kind (KINDS) -> bytes
+
+    @property
+    def bitstream(self) -> bytes:
+        return self.parts["stream"]
+
+    @property
+    def gbsd(self) -> bytes:
+        return self.parts["gbsd"]
+
+    @property
+    def face(self) -> bytes | None:
+        return self.parts.get("face")
 
 
 def call_engine(item: Item, context, ucd, loa, fps) -> engine.Adaptation:
@@ -544,13 +611,46 @@ def _context(source: str | bytes):
     return found
 
 
-def _adapt_item(item: Item, source: str | bytes, ucd, loa, fps) -> _Variant:
-    """Adapt an item to a context (worker thread)."""
+def _adapt_item(item: Item, source: str | bytes, ucd, loa, fps,
+                disk: VariantCache | None = None, key: str = "") -> _Variant:
+    """Adapt an item to a context, and store its answers on disk under ``key`` if there is a
+    disk cache (worker thread; stored before the answer is given, so another process asked
+    next finds them)."""
     out = call_engine(item, _context(source), ucd, loa, fps)
     decision = json.dumps(out.summary(), separators=(",", ":"))
     if isinstance(item, DidlItem):
-        return _Variant(out.animation, out.animation_gbsd, decision, out.face)
-    return _Variant(out.bitstream, out.gbsd, decision)
+        parts = {"stream": out.animation, "gbsd": out.animation_gbsd, "face": out.face}
+    else:
+        parts = {"stream": out.bitstream, "gbsd": out.gbsd}
+    if disk is not None:
+        for kind, body in parts.items():
+            disk.put(entry_key(key, kind), body, {_DECISION_HEADER: decision})
+    return _Variant(decision, parts)
+
+
+def _disk_variant(disk: VariantCache, key: str, kinds: tuple[str, ...]) -> _Variant | None:
+    """The answers of ``kinds`` of a variant from the disk cache, or None unless all are there
+    with one decision (a worker thread)."""
+    parts: dict[str, bytes] = {}
+    decision = None
+    for kind in kinds:
+        found = disk.get(entry_key(key, kind))
+        if found is None:
+            return None
+        said = found.headers.get(_DECISION_HEADER)
+        if said is None or (decision is not None and said != decision):
+            return None
+        decision = said
+        parts[kind] = found.body
+    return _Variant(decision, parts) if decision is not None else None
+
+
+@cache
+def _profile_digest(name: str) -> str:
+    """The SHA-256 of a shipped device profile's UED (a checked name)."""
+    from facecast.adaptation.context import profile_path
+
+    return hashlib.sha256(profile_path(name).read_bytes()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -610,15 +710,23 @@ def _parse_loa(text: str) -> tuple[str | dict, str]:
 
 
 # ---------------------------------------------------------------------------- the server state
+class _Holder:
+    """A pool slot for attach_pool."""
+
+    pool: ThreadPoolExecutor | None = None
+
+
 class _State:
     def __init__(self, root: ContentRoot, *, max_body: int, timeout: float, cache_items: int,
-                 workers: int) -> None:
+                 threads: int, disk: VariantCache | None = None) -> None:
         self.root = root
         self.max_body = max_body
         self.timeout = timeout
         self.cache_items = cache_items
-        self.workers = workers
+        self.threads = threads
+        self.disk = disk
         self.pool: ThreadPoolExecutor | None = None
+        self.io = _Holder()  # disk cache reads, writes' eviction passes, content digests
         from facecast.adaptation.engine import default_ucd
 
         self.ucd = default_ucd()
@@ -627,16 +735,19 @@ class _State:
         self.joint_ucd = joint_ucd()
         self.items: OrderedDict[str, Item] = OrderedDict()
         self.item_loads: dict[tuple[str, Signature], asyncio.Future] = {}
-        self.variants: OrderedDict[tuple, _Variant] = OrderedDict()
-        self.in_flight: dict[tuple, asyncio.Future] = {}
+        self.digests: OrderedDict[str, tuple[Signature, str]] = OrderedDict()
+        self.digest_loads: dict[tuple[str, Signature], asyncio.Future] = {}
+        self.variants: OrderedDict[str, _Variant] = OrderedDict()
+        self.in_flight: dict[str, asyncio.Future] = {}
         self.pending = 0
         self.adaptations = 0  # variants computed (misses), for tests and benchmarks
+        self.disk_hits = 0  # variants found in the disk cache
 
     # -- the pool
     def _submit(self, fn, *args) -> asyncio.Future:
         if self.pool is None:
             raise RuntimeError("the server is not started")
-        if self.pending >= _MAX_PENDING_PER_WORKER * self.workers:
+        if self.pending >= _MAX_PENDING_PER_WORKER * self.threads:
             raise _HTTPProblem(503, "the server is busy: too many adaptations queued; try "
                                "again later")
         self.pending += 1
@@ -647,6 +758,11 @@ class _State:
 
         fut.add_done_callback(done)
         return fut
+
+    def _io(self, fn, *args) -> asyncio.Future:
+        if self.io.pool is None:
+            raise RuntimeError("the server is not started")
+        return asyncio.get_running_loop().run_in_executor(self.io.pool, fn, *args)
 
     # -- items
     def files(self, name: str) -> _Files:
@@ -683,33 +799,111 @@ class _State:
         self.items.move_to_end(item.name)
         while len(self.items) > _ITEM_CACHE:
             self.items.popitem(last=False)
+        self._digest_known(item.name, item.signature, item.digest)
+
+    async def digest(self, name: str) -> tuple[_Files | _DidlFiles, str]:
+        """The item's files and content digest (hashed once per change of their times or
+        sizes; a loaded item knows its own)."""
+        for _attempt in range(3):
+            files = self.files(name)
+            known = self.digests.get(name)
+            if known is not None and known[0] == files.signature:
+                self.digests.move_to_end(name)
+                return files, known[1]
+            key = (name, files.signature)
+            fut = self.digest_loads.get(key)
+            if fut is None:
+                fut = self._io(_content_digest, self.root, name, files)
+                self.digest_loads[key] = fut
+
+                def done(f: asyncio.Future, key=key) -> None:
+                    self.digest_loads.pop(key, None)
+                    if not f.cancelled() and f.exception() is None:
+                        self._digest_known(key[0], key[1], f.result())
+
+                fut.add_done_callback(done)
+            try:
+                return files, await asyncio.shield(fut)
+            except _Gone:
+                continue
+        raise _HTTPProblem(503, f"the item {name!r} keeps changing; try again later")
+
+    def _digest_known(self, name: str, signature: Signature, digest: str) -> None:
+        self.digests[name] = (signature, digest)
+        self.digests.move_to_end(name)
+        while len(self.digests) > _ITEM_CACHE:
+            self.digests.popitem(last=False)
 
     # -- variants
-    async def variant(self, item: Item, req: _Request) -> tuple[_Variant, bool]:
-        key = (item.name, item.signature, req.context_key, req.loa_key, req.fps)
-        found = self.variants.get(key)
+    @staticmethod
+    def variant_key(digest: str, req: _Request) -> str:
+        """The key of a request's variant in both caches (variant_cache.variant_key)."""
+        context = req.context_key
+        if context.startswith("profile:"):
+            context += ":" + _profile_digest(context.removeprefix("profile:"))
+        return variant_key(digest, context, req.loa_key, req.fps)
+
+    async def variant(self, name: str, req: _Request, kinds: tuple[str, ...]
+                      ) -> tuple[_Variant, bool]:
+        """The variant of an item for a request, with at least the answers of ``kinds``: from
+        memory, an identical request in flight, the disk cache or, failing all, adapted."""
+        _files, digest = await self.digest(name)
+        key = self.variant_key(digest, req)
+        item = None
+        found = self._known(key, kinds)
         if found is not None:
-            self.variants.move_to_end(key)
             return found, True
+        if key not in self.in_flight and self.disk is not None:
+            found = await self._io(_disk_variant, self.disk, key, kinds)
+            if found is not None:
+                self.disk_hits += 1
+                self._remember(key, found)
+                return found, True
+        if key not in self.in_flight:
+            item = await self.item(name)
+            if item.digest != digest:  # changed since hashed: the key of what was read
+                key = self.variant_key(item.digest, req)
+                found = self._known(key, kinds)
+                if found is not None:
+                    return found, True
         fut = self.in_flight.get(key)
         hit = fut is not None
         if fut is None:
+            if item is None:
+                item = await self.item(name)
             ucd = self.joint_ucd if isinstance(item, DidlItem) else self.ucd
-            fut = self._submit(_adapt_item, item, req.source, ucd, req.loa, req.fps)
+            fut = self._submit(_adapt_item, item, req.source, ucd, req.loa, req.fps,
+                               self.disk, key)
             self.in_flight[key] = fut
             fut.add_done_callback(lambda f, key=key: self._variant_done(key, f))
         return await asyncio.shield(fut), hit
 
-    def _variant_done(self, key: tuple, fut: asyncio.Future) -> None:
+    def _known(self, key: str, kinds: tuple[str, ...]) -> _Variant | None:
+        found = self.variants.get(key)
+        if found is not None and all(kind in found.parts for kind in kinds):
+            self.variants.move_to_end(key)
+            return found
+        return None
+
+    def _remember(self, key: str, variant: _Variant) -> None:
+        if self.cache_items <= 0:
+            return
+        known = self.variants.get(key)
+        if known is not None and known.decision == variant.decision:
+            variant = _Variant(variant.decision, {**known.parts, **variant.parts})
+        self.variants[key] = variant
+        self.variants.move_to_end(key)
+        while len(self.variants) > self.cache_items:
+            self.variants.popitem(last=False)
+
+    def _variant_done(self, key: str, fut: asyncio.Future) -> None:
         self.in_flight.pop(key, None)
         if fut.cancelled() or fut.exception() is not None:
             return
         self.adaptations += 1
-        if self.cache_items > 0:
-            self.variants[key] = fut.result()
-            self.variants.move_to_end(key)
-            while len(self.variants) > self.cache_items:
-                self.variants.popitem(last=False)
+        self._remember(key, fut.result())
+        if self.disk is not None and self.io.pool is not None:
+            self._io(self.disk.evict).add_done_callback(_logged)
 
     async def listing(self) -> list[dict]:
         out = []
@@ -726,6 +920,12 @@ class _State:
                 continue
             out.append(item.listing())
         return out
+
+
+def _logged(fut: asyncio.Future) -> None:
+    """Log what a background job (an eviction pass) raised."""
+    if not fut.cancelled() and fut.exception() is not None:
+        log.error("variant cache: an eviction pass failed", exc_info=fut.exception())
 
 
 def _state(request: web.Request) -> _State:
@@ -896,12 +1096,14 @@ async def _adapted(request: web.Request, kind: str) -> web.Response:
     name = request.match_info["name"]
     if not valid_name(name):
         raise _HTTPProblem(404, f"no item called {name[:64]!r}")
-    state.files(name)  # 404 before reading a body for an unknown item
+    files = state.files(name)  # 404 before reading a body for an unknown item
     req = await _adaptation_request(request)
+    if kind == "face" and not isinstance(files, _DidlFiles):
+        raise _HTTPProblem(404, f"the item {name!r} is a FAP stream, not a Digital Item: "
+                           "it has no face")
     try:
         async with asyncio.timeout(state.timeout):
-            item = await state.item(name)
-            variant, hit = await state.variant(item, req)
+            variant, hit = await state.variant(name, req, (kind,))
     except TimeoutError:
         return _json_error(503, f"the adaptation took longer than {state.timeout:g} s; try "
                            "again later")
@@ -912,9 +1114,6 @@ async def _adapted(request: web.Request, kind: str) -> web.Response:
         return web.Response(body=variant.gbsd, content_type="application/xml",
                             headers=headers)
     if kind == "face":
-        if variant.face is None:
-            raise _HTTPProblem(404, f"the item {name!r} is a FAP stream, not a Digital Item: "
-                               "it has no face")
         return web.Response(body=variant.face, content_type="application/octet-stream",
                             headers=headers)
     return web.Response(body=variant.bitstream, content_type="application/octet-stream",
@@ -934,10 +1133,10 @@ async def _face(request: web.Request) -> web.Response:
 
 
 # ---------------------------------------------------------------------------- the application
-def attach_pool(app: web.Application, holder, workers: int, prefix: str) -> None:
-    """Give ``holder.pool`` a pool of ``workers`` threads while the application runs."""
+def attach_pool(app: web.Application, holder, threads: int, prefix: str) -> None:
+    """Give ``holder.pool`` a pool of ``threads`` threads while the application runs."""
     async def start(_app: web.Application) -> None:
-        holder.pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix=prefix)
+        holder.pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix=prefix)
 
     async def stop(_app: web.Application) -> None:
         if holder.pool is not None:
@@ -948,23 +1147,45 @@ def attach_pool(app: web.Application, holder, workers: int, prefix: str) -> None
     app.on_cleanup.append(stop)
 
 
-def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
-             cache_items: int = 64, workers: int = 2) -> web.Application:
-    """The adaptation server's aiohttp application for a content root."""
-    web = require("aiohttp.web")
-
-    from facecast.adaptation import engine, transform
-
+def check_limits(root: str | os.PathLike, *, max_body: int = 256 * 1024, timeout: float = 20.0,
+                 cache_items: int = 64, threads: int = 2,
+                 cache_dir: str | os.PathLike | None = None, cache_size: int = 1 << 30
+                 ) -> tuple[ContentRoot, VariantCache | None]:
+    """The content root and disk cache of make_app's arguments, or a FacecastError naming the
+    one that is wrong (cheap: no engine, no stylesheet)."""
     if not (isinstance(max_body, int) and max_body > 0):
         raise FacecastError(f"max_body must be a positive number of bytes, not {max_body!r}")
     if not (isinstance(timeout, int | float) and math.isfinite(timeout) and timeout > 0):
         raise FacecastError(f"timeout must be a positive number of seconds, not {timeout!r}")
     if not (isinstance(cache_items, int) and cache_items >= 0):
         raise FacecastError(f"cache_items must be 0 or more, not {cache_items!r}")
-    if not (isinstance(workers, int) and workers >= 1):
-        raise FacecastError(f"workers must be 1 or more, not {workers!r}")
-    state = _State(ContentRoot(root), max_body=max_body, timeout=float(timeout),
-                   cache_items=cache_items, workers=workers)
+    if not (isinstance(threads, int) and threads >= 1):
+        raise FacecastError(f"threads must be 1 or more, not {threads!r}")
+    content = ContentRoot(root)
+    disk = VariantCache(cache_dir, cache_size) if cache_dir is not None else None
+    return content, disk
+
+
+#: The default bound of a disk cache (bytes).
+CACHE_SIZE = 1 << 30
+_IO_THREADS = 4
+
+
+def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
+             cache_items: int = 64, threads: int = 2, cache_dir: str | os.PathLike | None = None,
+             cache_size: int = CACHE_SIZE) -> web.Application:
+    """The adaptation server's aiohttp application for a content root; ``cache_dir`` (shared
+    by any number of processes) keeps adapted variants on disk, at most ``cache_size``
+    bytes."""
+    web = require("aiohttp.web")
+
+    from facecast.adaptation import engine, transform
+
+    content, disk = check_limits(root, max_body=max_body, timeout=timeout,
+                                 cache_items=cache_items, threads=threads, cache_dir=cache_dir,
+                                 cache_size=cache_size)
+    state = _State(content, max_body=max_body, timeout=float(timeout),
+                   cache_items=cache_items, threads=threads, disk=disk)
     _quiet_bad_requests()
     # compile the packaged stylesheets here, in the caller's (normally the main) thread
     for stylesheet in sorted(set(engine.STYLESHEETS.values())):
@@ -974,7 +1195,8 @@ def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
                           client_max_size=max_body + 1)
     app[_app_key()] = state
 
-    attach_pool(app, state, workers, "facecast-adapt")
+    attach_pool(app, state, threads, "facecast-adapt")
+    attach_pool(app, state.io, _IO_THREADS, "facecast-cache")
     app.router.add_get("/", _interface)
     app.router.add_get("/health", _health)
     app.router.add_get("/items", _items)
@@ -1029,7 +1251,8 @@ async def adapted_item(app: web.Application, name: str, profile: str, *,
     try:
         async with asyncio.timeout(state.timeout):
             item = await state.item(name)
-            variant, hit = await state.variant(item, req)
+            kinds = KINDS if isinstance(item, DidlItem) else KINDS[:2]
+            variant, hit = await state.variant(name, req, kinds)
     except TimeoutError:
         raise _HTTPProblem(503, f"the adaptation took longer than {state.timeout:g} s; try "
                            "again later") from None
@@ -1041,11 +1264,17 @@ async def adapted_item(app: web.Application, name: str, profile: str, *,
 def app_stats(app: web.Application) -> dict[str, int]:
     """Counters of a running app: variants computed, cached, items loaded."""
     state = app[_app_key()]
-    return {"adaptations": state.adaptations, "cached": len(state.variants),
-            "items": len(state.items)}
+    out = {"adaptations": state.adaptations, "cached": len(state.variants),
+           "items": len(state.items), "disk_hits": state.disk_hits}
+    if state.disk is not None:
+        counters = state.disk.counters
+        out.update(disk_writes=counters.writes, disk_corrupt=counters.corrupt,
+                   disk_evicted=counters.evicted, disk_passes=counters.passes)
+    return out
 
 
-def _url(host: str, port: int) -> str:
+def server_url(host: str, port: int) -> str:
+    """The URL of a server listening on host:port."""
     return f"http://[{host}]:{port}/" if ":" in host else f"http://{host}:{port}/"
 
 
@@ -1068,7 +1297,7 @@ async def _serve(app: web.Application, host: str, port: int,
         if server is not None and server.sockets:
             bound = server.sockets[0].getsockname()[1]
         if on_ready is not None:
-            on_ready(_url(host, bound))
+            on_ready(server_url(host, bound))
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
         # Ctrl-C and SIGTERM stop the server through the loop, whatever SIGINT's disposition

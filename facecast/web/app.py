@@ -57,11 +57,11 @@ class _Player:
     """The player routes' state: the face of FAP-stream items, made things, the pool."""
 
     def __init__(self, face: FaceModel | None, timeout: float, cache_items: int,
-                 workers: int) -> None:
+                 threads: int) -> None:
         self.face = face
         self.timeout = timeout
         self.cache_items = cache_items
-        self.workers = workers
+        self.threads = threads
         self.pool: ThreadPoolExecutor | None = None
         self.made: OrderedDict[tuple, object] = OrderedDict()
         self.in_flight: dict[tuple, asyncio.Future] = {}
@@ -235,16 +235,18 @@ async def _profiles(request: web.Request) -> web.Response:
 
 
 def make_app(root: Path, *, face: FaceModel | None = None, max_body: int = 256 * 1024,
-             timeout: float = 20.0, cache_items: int = 64, workers: int = 2
+             timeout: float = 20.0, cache_items: int = 64, threads: int = 2,
+             cache_dir: str | os.PathLike | None = None, cache_size: int = server.CACHE_SIZE
              ) -> web.Application:
     """The adaptation server's application for a content root, with the player routes;
-    ``face`` (with animation tables) shows the FAP-stream items (None: the default face)."""
+    ``face`` (with animation tables) shows the FAP-stream items (None: the default face);
+    ``cache_dir`` keeps the adapted variants on disk (server.make_app)."""
     app = server.make_app(root, max_body=max_body, timeout=timeout, cache_items=cache_items,
-                          workers=workers)
-    player = _Player(face, float(timeout), cache_items, workers)
+                          threads=threads, cache_dir=cache_dir, cache_size=cache_size)
+    player = _Player(face, float(timeout), cache_items, threads)
     app[_key()] = player
 
-    server.attach_pool(app, player, workers, "facecast-player")
+    server.attach_pool(app, player, threads, "facecast-player")
     app.router.add_get("/player", _page)
     app.router.add_get("/player/profiles", _profiles)
     app.router.add_get("/player/static/{path:.+}", _static)
