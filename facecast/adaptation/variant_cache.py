@@ -49,8 +49,8 @@ import facecast
 from facecast.errors import FacecastError, OutputError
 from facecast.fileio import write_bytes_atomic
 
-__all__ = ["FORMAT", "LOW_WATER", "MAGIC", "CachedAnswer", "VariantCache", "entry_key",
-           "variant_key"]
+__all__ = ["FORMAT", "LOW_WATER", "MAGIC", "CacheCounters", "CachedAnswer", "VariantCache",
+           "decode_entry", "encode_entry", "entry_key", "variant_key"]
 
 log = logging.getLogger("facecast.server")
 
