@@ -2,13 +2,20 @@
 gunicorn with aiohttp's worker class (``aiohttp.GunicornWebWorker``), the standard way to run
 an aiohttp application on several cores.
 
-gunicorn's master binds the port (port 0: a free one, which the ready line names) and forks
-the workers; each worker builds its own application after the fork (facecast.web.app.make_app
-in its main thread), so the rules of facecast.adaptation.server on stylesheets and threads
-hold in every process. The workers share what they adapt through the disk cache
+The port is chosen before the fork (port 0: a free one, which the ready line names). Where
+the system has SO_REUSEPORT (Linux, the BSDs), every worker listens on that port with a
+socket of its own and the kernel spreads new connections over them (gunicorn's
+``reuse_port``): with one shared socket, the worker that wakes first accepts every waiting
+connection, so a few keep-alive clients (a reverse proxy's upstream connections, a load
+generator) would all land on one worker. Elsewhere the workers share gunicorn's one socket.
+Each worker builds its own application after the fork (facecast.web.app.make_app in its
+main thread), so the rules of facecast.adaptation.server on stylesheets and threads hold in
+every process. The workers share what they adapt through the disk cache
 (facecast.adaptation.variant_cache): the given ``cache_dir``, or else a temporary folder
-shared by this server's workers and removed when it stops. SIGINT (Ctrl-C) and SIGTERM stop
-the master, which stops its workers (each finishing its requests within GRACE seconds).
+shared by this server's workers and removed when it stops. The ready line is printed once:
+when the master listens, or (own sockets) when the last of the first N workers does.
+SIGINT (Ctrl-C) and SIGTERM stop the master, which stops its workers (each finishing its
+requests within GRACE seconds).
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ import contextlib
 import logging
 import os
 import shutil
+import socket
 import sys
 import tempfile
 from collections.abc import Callable
@@ -57,16 +65,42 @@ def serve_workers(root: str | os.PathLike, host: str = "127.0.0.1", port: int = 
     temporary = None
     if cache_dir is None:
         temporary = cache_dir = tempfile.mkdtemp(prefix="facecast-variants-")
+    holder = None
     try:
+        if hasattr(socket, "SO_REUSEPORT"):
+            holder = _hold_port(host, port)
+            port = holder.getsockname()[1]
         _run(base.BaseApplication, Path(root), host, port, workers, on_ready, face,
-             dict(limits, cache_dir=cache_dir))
+             dict(limits, cache_dir=cache_dir), reuse_port=holder is not None)
     finally:
+        if holder is not None:
+            holder.close()
         if temporary is not None:
             shutil.rmtree(temporary, ignore_errors=True)
 
 
+def _hold_port(host: str, port: int) -> socket.socket:
+    """A socket bound (not listening) to host:port with SO_REUSEPORT: it holds the port (port
+    0: a free one) for the workers' own listening sockets."""
+    try:
+        info = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except socket.gaierror as exc:
+        raise FacecastError(f"cannot listen on {host}:{port} ({exc.strerror or exc})") from None
+    family, kind, proto, _name, address = info[0]
+    holder = socket.socket(family, kind, proto)
+    try:
+        holder.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        holder.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+        holder.bind(address)
+    except OSError as exc:
+        holder.close()
+        raise FacecastError(f"cannot listen on {host}:{port} ({exc.strerror or exc})") from None
+    return holder
+
+
 def _run(base_class: type, root: Path, host: str, port: int, workers: int,
-         on_ready: Callable[[str], None] | None, face: FaceModel | None, limits: dict) -> None:
+         on_ready: Callable[[str], None] | None, face: FaceModel | None, limits: dict, *,
+         reuse_port: bool) -> None:
     async def build():
         """The worker's application and runner (in the worker, after the fork)."""
         from aiohttp import web
@@ -78,11 +112,19 @@ def _run(base_class: type, root: Path, host: str, port: int, workers: int,
                              shutdown_timeout=GRACE * 0.9)
 
     def when_ready(arbiter) -> None:
+        """The master listens (one shared socket): ready."""
+        if reuse_port or on_ready is None:
+            return
         bound = port
         with contextlib.suppress(AttributeError, IndexError, OSError):
             bound = arbiter.LISTENERS[0].sock.getsockname()[1]
-        if on_ready is not None:
-            on_ready(server.server_url(host, bound))
+        on_ready(server.server_url(host, bound))
+
+    def post_fork(arbiter, worker) -> None:
+        """A worker listens on a socket of its own: ready once the first N all do (the
+        ages of the workers gunicorn starts are 1..N, of later ones more)."""
+        if reuse_port and on_ready is not None and worker.age == workers:
+            on_ready(server.server_url(host, port))
 
     settings = {
         "bind": [_bind(host, port)],
@@ -93,8 +135,10 @@ def _run(base_class: type, root: Path, host: str, port: int, workers: int,
         "keepalive": int(server.KEEPALIVE),
         "proc_name": "facecast-serve",
         "when_ready": when_ready,
+        "post_fork": post_fork,
         "control_socket_disable": True,  # gunicorn 24+: no control socket in $HOME
         "accesslog": None,
+        "reuse_port": reuse_port,
         "loglevel": "info",
     }
 
