@@ -953,7 +953,7 @@ def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
     """The adaptation server's aiohttp application for a content root."""
     web = require("aiohttp.web")
 
-    from facecast.adaptation import engine, transform
+    from facecast.adaptation import engine, live, transform
 
     if not (isinstance(max_body, int) and max_body > 0):
         raise FacecastError(f"max_body must be a positive number of bytes, not {max_body!r}")
@@ -984,6 +984,7 @@ def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
     app.router.add_post("/items/{name}/gbsd", _gbsd)
     app.router.add_get("/items/{name}/face", _face)
     app.router.add_post("/items/{name}/face", _face)
+    live.install(app, ENGINE_LOCK, valid_name, attach_pool)  # live items: docs/live.md
     return app
 
 

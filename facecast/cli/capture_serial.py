@@ -87,8 +87,9 @@ def run_serial(args: argparse.Namespace) -> int:
 
     say = output(args).say
     code = 0
-    if args.output is None and not args.window:
-        raise FacecastError("give -o OUT.fba|OUT.fap, --window, or both")
+    if args.output is None and not args.window and not args.publish:
+        raise FacecastError("give -o OUT.fba|OUT.fap, --window, --publish URL/NAME, or "
+                            "several")
     if args.output is not None:
         if Path(args.output).suffix.lower() not in OUTPUT_SUFFIXES:
             raise FacecastError(f"{args.output}: the output must be a .fba or a .fap file")
@@ -140,7 +141,7 @@ def run_serial(args: argparse.Namespace) -> int:
     quit_window = [False]
     say(f"reading {args.port} at {args.baud} baud"
         + (f" for {args.seconds:g} s" if args.seconds else " (Ctrl-C stops)"))
-    writer = solver = None
+    writer = solver = publisher = None
     started = False
     skipped_markers = 0
     try:
@@ -150,6 +151,11 @@ def run_serial(args: argparse.Namespace) -> int:
                 fps = args.fps or float(reader.stats.info.get("fps") or 0) or 25.0
                 if args.output:
                     writer = _writer(args.output, fps, args)
+                if args.publish:
+                    from facecast.adaptation.live_client import Publisher
+
+                    publisher = Publisher(args.publish, fps, fap_quant=args.fap_quant)
+                    say(f"publishing to {args.publish}")
                 if solver_map is not None:
                     from facecast.capture.serial.live_markers import LiveMarkerSolver
 
@@ -171,6 +177,9 @@ def run_serial(args: argparse.Namespace) -> int:
                 if writer is not None:
                     writer.write_frame(faps.values, faps.mask, number, faps.visemes,
                                        faps.expressions)
+                if publisher is not None:
+                    publisher.send(faps.values, faps.mask, number, faps.visemes,
+                                   faps.expressions)
                 if window is not None and not window.show(number, faps):
                     quit_window[0] = True
     except KeyboardInterrupt:
@@ -184,6 +193,8 @@ def run_serial(args: argparse.Namespace) -> int:
         reader.close()
         if writer is not None:
             writer.close()
+        if publisher is not None:
+            publisher.close()  # the live item ends for every subscriber
         if window is not None:
             window.close()
     stats = reader.stats
@@ -289,6 +300,9 @@ def register(kinds: argparse._SubParsersAction) -> None:
                    help="baud rate (default 115200; unused by socket://)")
     s.add_argument("-o", "--output", metavar="OUT.fba|OUT.fap",
                    help="the growing output (a complete stream whenever the capture stops)")
+    s.add_argument("--publish", metavar="URL/NAME",
+                   help="also (or only) publish the frames as they arrive as a live item of "
+                   "a facecast server, such as http://127.0.0.1:8080/live/NAME")
     s.add_argument("--window", action="store_true",
                    help="also (or only) show the frames on a face in the player window")
     s.add_argument("--face", metavar="FACE.xml",

@@ -22,6 +22,8 @@ def run(args: argparse.Namespace) -> int:
     from facecast.adaptation.engine import parse_fps
 
     fps = parse_fps(args.fps) if args.fps is not None else None
+    if args.live:
+        return run_live(args)
     if args.face is None:
         size, decision = fetch_to_file(args.url, args.context, args.output, loa=args.loa,
                                        fps=fps, timeout=args.timeout)
@@ -42,6 +44,59 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_live(args: argparse.Namespace) -> int:
+    """Subscribe to a live item and write its frames as they arrive (a valid .fba whenever
+    the command stops: the live writer rewrites the end code after every frame)."""
+    from pathlib import Path
+
+    from facecast.adaptation.live_client import iter_live
+    from facecast.cli.common import check_outputs, no_stdio
+    from facecast.codec.fba.codings import decode_fba
+    from facecast.codec.fba.live import LiveEncoder, LiveFbaWriter
+    from facecast.errors import FacecastError
+
+    say = output(args).say
+    if args.face is not None or args.loa is not None or args.fps is not None:
+        raise FacecastError("--live takes --context only (no --face, --loa or --fps): the "
+                            "server decides from the context")
+    no_stdio(args.output, option="-o")
+    if Path(args.output).suffix.lower() != ".fba":
+        raise FacecastError(f"{args.output}: --live writes a .fba stream")
+    check_outputs([args.output], [])
+    context = args.context
+    if Path(context).is_file():
+        context = Path(context).read_bytes()  # a UED file
+    LiveEncoder.warm_up()
+    subscription = iter_live(args.url, context, timeout=args.timeout)
+    writer = None
+    segments = frames = 0
+    try:
+        for seg in subscription:
+            decoded = decode_fba(seg.data, f"segment {seg.index}")
+            if writer is None:
+                writer = LiveFbaWriter(args.output, seg.source_fps or seg.fps)
+                say(f"live: {decision_text(seg.decision)}; writing {args.output} "
+                    "(Ctrl-C stops)")
+            step = round((seg.source_fps or seg.fps) / seg.fps)
+            for k in range(decoded.n_frames):
+                writer.write_frame(decoded.values[k], decoded.mask[k],
+                                   seg.first_frame + k * step, decoded.visemes[k],
+                                   decoded.expressions[k])
+            segments += 1
+            frames += decoded.n_frames
+    except KeyboardInterrupt:
+        pass
+    finally:
+        subscription.close()
+        if writer is not None:
+            writer.close()
+    if writer is None:
+        raise FacecastError(f"{args.url}: the live item ended before a segment arrived")
+    say(f"wrote {args.output}  ({frames} frames from {segments} segments; "
+        f"{subscription.skipped} segments skipped by the server)")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``fetch`` subcommand."""
     p = sub.add_parser("fetch", help="fetch a stream adapted to a device from a server",
@@ -57,6 +112,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--loa", help="level of articulation: LEVEL or REGION=LEVEL,...")
     p.add_argument("--fps", help="the frame rate, full or half (the stream's or half of it), "
                    "or in frames/s such as 12.5")
+    p.add_argument("--live", action="store_true",
+                   help="subscribe to a live item (URL .../live/NAME or .../items/NAME) and "
+                   "write its frames as they arrive, a valid .fba whenever it stops")
     p.add_argument("--timeout", type=float, default=30.0, metavar="SECONDS",
                    help="give up after this long (default 30)")
     add_quiet(p)

@@ -19,9 +19,15 @@ def run(args: argparse.Namespace) -> int:
     from facecast.synthesis.talk import talking_face
 
     say = output(args).say
-    no_stdio(args.output, args.audio)
-    check_outputs([args.output] + ([args.audio] if args.audio else []), [])
-    suffix = Path(args.output).suffix.lower()
+    if args.output is None and not args.publish:
+        raise FacecastError("give -o OUT.fap (or .fba), --publish URL/NAME, or both")
+    if args.audio and args.output is None:
+        raise FacecastError("--audio goes with -o OUT.fap")
+    outputs = [p for p in (args.output, args.audio) if p]
+    no_stdio(*outputs)
+    if outputs:
+        check_outputs(outputs, [])
+    suffix = Path(args.output).suffix.lower() if args.output else ".fap"
     if suffix not in (".fap", ".fba"):
         raise FacecastError(f"{args.output}: -o must be a .fap (or .fba) file")
     if not (math.isfinite(args.fps) and 0 < args.fps <= 240):
@@ -30,8 +36,12 @@ def run(args: argparse.Namespace) -> int:
         raise FacecastError(f"--seed {args.seed}: must be 0 or more")
     talk = talking_face(args.text, fps=args.fps, rate_wpm=args.rate, emotions=args.emotion,
                         seed=args.seed, audio=bool(args.audio),
-                        name=Path(args.output).stem or "say")
+                        name=Path(args.output or "say").stem or "say")
     seq = talk.sequence
+    if args.publish:
+        publish_paced(seq, args.publish, say)
+    if args.output is None:
+        return 0
     data = animation_bytes(seq, args.output)
     # every output or none: the sound and the animation are renamed into place together
     with atomic_output(args.output, "wb") as anim:
@@ -56,6 +66,29 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def publish_paced(seq, url: str, say) -> None:
+    """Publish a sequence as a live item, each frame sent when it is due (as an agent
+    speaking live)."""
+    import time
+
+    from facecast.adaptation.live_client import Publisher
+
+    with Publisher(url, seq.fps) as publisher:
+        say(f"publishing to {url}  ({seq.n_frames} frames at {seq.fps:g} fps, "
+            f"{seq.duration:.2f} s)")
+        start = time.perf_counter()
+        try:
+            for k in range(seq.n_frames):
+                delay = start + k / seq.fps - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)
+                publisher.send(seq.values[k], seq.mask[k], k, seq.visemes[k],
+                               seq.expressions[k])
+        except KeyboardInterrupt:
+            pass
+    say(f"published {publisher.frames} frames to {url}")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``say`` subcommand."""
     p = sub.add_parser(
@@ -66,8 +99,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "from the speech's prosody (with --audio) or the text's phrasing, mixed so that speech "
         "owns the mouth. docs/synthesis-*.md describe each part.")
     p.add_argument("text", metavar="TEXT", help="what the face says (English)")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.fap",
+    p.add_argument("-o", "--output", metavar="OUT.fap",
                    help="the animation: .fap (or a .fba bitstream)")
+    p.add_argument("--publish", metavar="URL/NAME",
+                   help="also (or only) publish the frames, each when it is due, as a live "
+                   "item of a facecast server, such as http://127.0.0.1:8080/live/NAME")
     p.add_argument("--audio", metavar="OUT.wav",
                    help="also write the speech as a WAV file (needs espeak-ng; the lips then "
                    "follow espeak-ng's own phoneme timing)")
