@@ -69,8 +69,10 @@ class LiveSubscription(Iterator[LiveSegment]):
     """A live subscription (``iter_live``): iterate for segments; ``decision`` is the one in
     force, ``skipped`` the segments the server skipped for this reader so far."""
 
-    def __init__(self, url: str, context: str | bytes, timeout: float = 30.0) -> None:
+    def __init__(self, url: str, context: str | bytes, timeout: float = 30.0, *,
+                 wait: bool = False) -> None:
         self.aiohttp = require("aiohttp")
+        self.wait = wait
         self.url = live_url(url)
         self.timeout = float(timeout)
         self.decision: dict = {}
@@ -99,9 +101,18 @@ class LiveSubscription(Iterator[LiveSegment]):
     async def _open(self, profile: str, ued: str | None) -> None:
         self._session = self.aiohttp.ClientSession()
         url = self.url + "?context=" + profile
-        try:
-            self._ws = await self._session.ws_connect(url, max_msg_size=16 * 1024 * 1024)
-        except self.aiohttp.WSServerHandshakeError as exc:
+        while True:
+            try:
+                self._ws = await self._session.ws_connect(url, max_msg_size=16 * 1024 * 1024)
+                break
+            except self.aiohttp.WSServerHandshakeError as exc:
+                if exc.status == 404 and self.wait:  # not publishing yet: ask again
+                    await asyncio.sleep(0.2)
+                    continue
+                failed = exc
+                break
+        if self._ws is None:
+            exc = failed
             # the server's JSON error: ask again by plain GET for its message
             async with self._session.get(url) as response:
                 try:
@@ -185,10 +196,12 @@ class LiveSubscription(Iterator[LiveSegment]):
         self.close()
 
 
-def iter_live(url: str, context: str | bytes, timeout: float = 30.0) -> LiveSubscription:
+def iter_live(url: str, context: str | bytes, timeout: float = 30.0, *,
+              wait: bool = False) -> LiveSubscription:
     """The segments of a live item (``http://HOST:PORT/live/NAME`` or ``.../items/NAME``)
-    adapted to a context (a profile name or UED bytes), until the source ends."""
-    return LiveSubscription(url, context, timeout)
+    adapted to a context (a profile name or UED bytes), until the source ends; ``wait``:
+    an item not publishing yet is waited for (up to ``timeout``)."""
+    return LiveSubscription(url, context, timeout, wait=wait)
 
 
 class Publisher:
@@ -224,7 +237,7 @@ class Publisher:
         loop = asyncio.get_running_loop()
         try:
             async with aiohttp.ClientSession() as session, \
-                    session.ws_connect(self.url, timeout=self.timeout) as ws:
+                    session.ws_connect(self.url) as ws:
                 await ws.send_str(json.dumps(hello))
                 answer = await ws.receive(timeout=self.timeout)
                 if answer.type != aiohttp.WSMsgType.TEXT:

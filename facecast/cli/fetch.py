@@ -67,7 +67,9 @@ def run_live(args: argparse.Namespace) -> int:
     if Path(context).is_file():
         context = Path(context).read_bytes()  # a UED file
     LiveEncoder.warm_up()
-    subscription = iter_live(args.url, context, timeout=args.timeout)
+    say(f"subscribing to {args.url} (an item not publishing yet is waited for up to "
+        f"{args.timeout:g} s)")
+    subscription = iter_live(args.url, context, timeout=args.timeout, wait=True)
     writer = None
     segments = frames = 0
     try:

@@ -1,0 +1,315 @@
+"""Live items (issue 18): a performer -> the server -> subscribers, each adapted to its device.
+
+One published run (the demo animation, 2 s at 25 fps, paced in real time) feeds every
+subscriber the module's tests look at: pc, phone-svg and thin-link from the start, a late
+joiner, a context change mid-stream, and a reader that stops reading. Each received segment is
+checked against the stored path: the same frames encoded as one scalable stream, adapted by
+the engine to the same decision, decoded.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.loopback import served
+
+pytest.importorskip("aiohttp")
+
+from facecast.adaptation import live  # noqa: E402
+from facecast.adaptation.live_client import LiveClientError, Publisher, iter_live  # noqa: E402
+from facecast.codec.fba.codings import decode_fba  # noqa: E402
+from facecast.codec.fba.scalable import encode_scalable  # noqa: E402
+from facecast.codec.gbsd import gbsd_tree  # noqa: E402
+from facecast.model.demo_animation import demo_animation  # noqa: E402
+from facecast.model.fap_sequence import FapSequence  # noqa: E402
+
+FPS = 25.0
+N = live.DEFAULT_SEGMENT_FRAMES
+REPO = Path(__file__).resolve().parents[1]
+
+
+def stored_path(seq: FapSequence, decision: dict) -> FapSequence:
+    """The source as the stored-item path gives it for a decision: one scalable stream of
+    every frame (500-frame segments), cut by the engine, decoded."""
+    data, units = encode_scalable(seq)
+    loa = {k: v for k, v in decision.items() if k != "fps"}
+    cut = live.engine_cut(data, gbsd_tree(units), loa, float(decision["fps"]))
+    return decode_fba(cut)
+
+
+def check_segments(segments, seq: FapSequence) -> None:
+    """Every segment decodes alone, exactly to the stored path's frames for its decision."""
+    expected = {}
+    for seg in segments:
+        key = json.dumps(seg.decision, sort_keys=True)
+        if key not in expected:
+            expected[key] = stored_path(seq, seg.decision)
+        want = expected[key]
+        got = decode_fba(seg.data)
+        step = round(FPS / seg.fps)
+        assert seg.first_frame % N == 0 and got.n_frames == seg.frames
+        assert got.fps == pytest.approx(seg.fps)
+        rows = np.arange(seg.first_frame, seg.first_frame + seg.frames * step, step) // step
+        np.testing.assert_array_equal(got.mask, want.mask[rows])
+        np.testing.assert_array_equal(got.values, want.values[rows])
+        np.testing.assert_array_equal(got.visemes, want.visemes[rows])
+        np.testing.assert_array_equal(got.expressions, want.expressions[rows])
+
+
+@pytest.fixture(scope="module")
+def run():
+    """Publish the demo animation once with every kind of subscriber watching."""
+    from facecast.adaptation.server import make_app
+
+    seq = demo_animation(2.0, FPS)
+    app = make_app(Path(tempfile.mkdtemp()))
+    loops = []
+
+    async def keep_loop(_app):
+        loops.append(asyncio.get_running_loop())
+
+    app.on_startup.append(keep_loop)
+    out: dict = {"seq": seq}
+    with served(app) as port:
+        loop = loops[0]
+        url = f"http://127.0.0.1:{port}/live/demo"
+        with pytest.raises(LiveClientError, match="404"):
+            iter_live(url, "pc")
+        publisher = Publisher(url, FPS)
+        subs = {p: iter_live(url, p) for p in ("pc", "phone-svg", "thin-link")}
+        changer = iter_live(url.replace("/live/", "/items/"), "pc")
+        got: dict = {}
+
+        def read(key, sub, change_after=None):
+            got[key] = []
+            for seg in sub:
+                got[key].append(seg)
+                if change_after is not None and len(got[key]) == change_after:
+                    sub.change_context("thin-link")
+
+        threads = [threading.Thread(target=read, args=(p, s)) for p, s in subs.items()]
+        threads.append(threading.Thread(target=read, args=("changer", changer, 5)))
+        source_done = asyncio.Event()
+
+        async def slow_reader():  # in process: stops reading until the source has ended
+            segs = []
+            async for seg in live.subscribe(app, "demo", "pc"):
+                segs.append(seg)
+                await source_done.wait()
+            return segs
+
+        slow = asyncio.run_coroutine_threadsafe(slow_reader(), loop)
+        for t in threads:
+            t.start()
+        start = time.perf_counter()
+        for k in range(seq.n_frames):
+            if k == 20:
+                late = iter_live(url, "pc")
+                threads.append(threading.Thread(target=read, args=("late", late)))
+                threads[-1].start()
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/items") as r:
+                    out["listing"] = json.loads(r.read())
+                out["live_items"] = live.live_items(app)
+            time.sleep(max(0.0, start + k / FPS - time.perf_counter()))
+            publisher.send(seq.values[k], seq.mask[k], k, seq.visemes[k], seq.expressions[k])
+        publisher.close()
+        for t in threads:
+            t.join(60)
+        loop.call_soon_threadsafe(source_done.set)
+        out["slow"] = slow.result(60)
+        out["after"] = live.live_items(app)
+        out["skipped"] = {k: s.skipped for k, s in {**subs, "changer": changer,
+                                                   "late": late}.items()}
+        out["alive"] = [t.is_alive() for t in threads]
+    out.update(got)
+    return out
+
+
+def test_three_devices_each_get_the_source_reduced_to_their_decision(run):
+    seq = run["seq"]
+    decisions = {}
+    for profile in ("pc", "phone-svg", "thin-link"):
+        segs = run[profile]
+        assert [s.index for s in segs] == list(range(seq.n_frames // N)), profile
+        assert run["skipped"][profile] == 0
+        check_segments(segs, seq)
+        decisions[profile] = segs[0].decision
+    assert decisions["pc"]["jaw"] == "high" and decisions["pc"]["fps"] == "25"
+    # the thin link cannot take what the pc takes: fewer levels or half the rate
+    assert decisions["thin-link"] != decisions["pc"]
+    assert sum(decode_fba(s.data).mask.sum() for s in run["thin-link"]) < \
+        sum(decode_fba(s.data).mask.sum() for s in run["pc"])
+
+
+def test_a_late_joiner_starts_at_a_segment_boundary_with_a_whole_stream(run):
+    segs = run["late"]
+    assert segs[0].index > 0 and segs[0].first_frame == segs[0].index * N
+    assert [s.index for s in segs] == list(range(segs[0].index, run["seq"].n_frames // N))
+    check_segments(segs[:1], run["seq"])  # its first segment decodes alone: intra values
+
+
+def test_a_context_change_applies_from_the_next_segment(run):
+    segs = run["changer"]
+    pc = [s for s in segs if s.decision == run["pc"][0].decision]
+    thin = [s for s in segs if s.decision == run["thin-link"][0].decision]
+    assert len(pc) >= 5 and thin and len(pc) + len(thin) == len(segs)
+    assert max(s.index for s in pc) < min(s.index for s in thin)  # one switch, no going back
+    check_segments(segs, run["seq"])
+
+
+def test_a_reader_that_stops_skips_segments_and_stalls_no_one(run):
+    slow = run["slow"]
+    total = run["seq"].n_frames // N
+    assert 1 < len(slow) < total  # it skipped ...
+    assert slow[-1].index == total - 1  # ... the oldest, and caught up with the source
+    check_segments(slow, run["seq"])
+    for profile in ("pc", "phone-svg", "thin-link"):  # the others got every segment
+        assert len(run[profile]) == total
+
+
+def test_the_source_stopping_ends_every_subscription(run):
+    assert not any(run["alive"])
+    assert run["live_items"] == ["demo"]
+    entry = [e for e in run["listing"] if e["name"] == "demo"]
+    assert entry and entry[0]["live"] is True and entry[0]["fps"] == FPS
+    assert run["after"] == []
+
+
+def test_frame_messages_round_trip_and_refuse_bad_ones():
+    seq = demo_animation(0.2, FPS)
+    for k in range(seq.n_frames):
+        data = live.frame_bytes(seq.values[k], seq.mask[k], k, seq.visemes[k],
+                                seq.expressions[k])
+        number, values, mask, vis, ex = live.frame_from_bytes(data)
+        assert number == k
+        np.testing.assert_array_equal(mask, seq.mask[k])
+        np.testing.assert_array_equal(values[mask][2:] if mask[:2].any() else values[mask],
+                                      seq.values[k][mask][2:] if mask[:2].any()
+                                      else seq.values[k][mask])
+        np.testing.assert_array_equal(vis, seq.visemes[k])
+        np.testing.assert_array_equal(ex, seq.expressions[k])
+        with pytest.raises(live.LiveError):
+            live.frame_from_bytes(data[:-1])
+    with pytest.raises(live.LiveError):
+        live.frame_bytes(np.full(68, np.nan), np.ones(68, bool))
+
+
+def test_the_byte_plan_cuts_every_segment_as_the_engine_does():
+    """A plan derived from the engine's cut of one segment, applied to every segment with
+    the same layout, gives the engine's own cut of that segment byte for byte."""
+    seq = demo_animation(1.2, FPS)
+    decisions = [({"jaw": "high", "eyes": "high", "eyebrows": "high", "cheeks": "high",
+                   "nose": "high", "ears": "high"}, 25.0),
+                 ({"jaw": "medium", "eyes": "verylow", "eyebrows": "low", "cheeks": "low",
+                   "nose": "high", "ears": "medium"}, 25.0),
+                 ({"jaw": "low", "eyes": "verylow", "eyebrows": "verylow", "cheeks": "verylow",
+                   "nose": "verylow", "ears": "verylow"}, 12.5)]
+    plans: dict = {}
+    checked = 0
+    for lo in range(0, seq.n_frames, N):
+        part = FapSequence(seq.values[lo:lo + N], seq.mask[lo:lo + N], FPS,
+                           visemes=seq.visemes[lo:lo + N],
+                           expressions=seq.expressions[lo:lo + N])
+        data, units = encode_scalable(part, segment_frames=N)
+        for j, (loa, fps) in enumerate(decisions):
+            cut = live.engine_cut(data, gbsd_tree(units), loa, fps)
+            key = (live.plan_key(data), j)
+            if key in plans:
+                assert plans[key].apply(data) == cut
+                checked += 1
+            else:
+                plans[key] = live.derive_plan(cut)
+    assert checked >= 2 * len(decisions)
+
+
+def test_publishing_twice_or_badly_is_refused():
+    from facecast.adaptation.server import make_app
+
+    app = make_app(Path(tempfile.mkdtemp()))
+    with served(app) as port:
+        url = f"http://127.0.0.1:{port}/live/one"
+        with Publisher(url, FPS):
+            with pytest.raises(LiveClientError, match="already"):
+                Publisher(url, FPS)
+        with pytest.raises(LiveClientError, match="frame rate"):
+            Publisher(f"http://127.0.0.1:{port}/live/two", 0)
+        with pytest.raises(LiveClientError, match="even"):
+            Publisher(f"http://127.0.0.1:{port}/live/three", FPS, segment_frames=3)
+    with pytest.raises(LiveClientError, match="live item"):
+        iter_live("http://127.0.0.1:1/nothing", "pc")
+
+
+def _cli(*args: str, **kw) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    return subprocess.Popen([sys.executable, "-m", "facecast", *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_capture_serial_publishes_and_fetch_live_leaves_a_valid_stream_when_killed(tmp_path):
+    """The real CLI path: capture simulate (a socket device) -> capture serial --publish ->
+    the server -> fetch --live, killed mid-run: its .fba decodes whole, to the frames sent."""
+    import socket
+
+    from facecast.adaptation.server import make_app
+    from facecast.codec.fap_text import write_fap
+
+    seq = demo_animation(6.0, FPS)
+    seq = FapSequence(np.round(seq.values), seq.mask, FPS, visemes=seq.visemes,
+                      expressions=seq.expressions)  # the device sends whole FAPU
+    anim = tmp_path / "anim.fap"
+    write_fap(seq, anim)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        device = f"socket://127.0.0.1:{s.getsockname()[1]}"
+    app = make_app(Path(tempfile.mkdtemp()))
+    with served(app) as port:
+        url = f"http://127.0.0.1:{port}/live/performer"
+        out = tmp_path / "out.fba"  # fetch first: it waits for the item to start
+        fetch = _cli("fetch", url, "--live", "--context", "pc", "-o", str(out),
+                     "--timeout", "60")
+        sim = _cli("capture", "simulate", str(anim), "--port", device)
+        assert "device on" in sim.stdout.readline()  # listening
+        cap = _cli("capture", "serial", device, "--publish", url, "--seconds", "3",
+                   "--retry", "1")
+        try:
+            segs = None
+            for _ in range(100):  # the item appears when the first frame is published
+                try:
+                    sub = iter_live(url, "pc")
+                    break
+                except LiveClientError:
+                    time.sleep(0.1)
+            segs = [next(sub)]
+            while fetch.poll() is None and not (out.exists() and out.stat().st_size > 100):
+                segs.append(next(sub))  # the source goes on meanwhile
+            fetch.send_signal(signal.SIGKILL)  # mid-run
+            fetch.wait(30)
+            segs += list(sub)
+            cap_out = cap.communicate(timeout=60)
+            assert cap.returncode == 0, cap_out
+        finally:
+            for p in (sim, cap, fetch):
+                if p.poll() is None:
+                    p.kill()
+                    p.wait(10)
+    assert segs and [s.index for s in segs] == list(range(segs[0].index, segs[-1].index + 1))
+    check_segments(segs, seq)
+    got = decode_fba(out.read_bytes())  # killed at any moment: a whole stream
+    want = stored_path(seq, segs[0].decision)
+    assert got.n_frames > 0
+    rows = got.frame_numbers.astype(int)
+    np.testing.assert_array_equal(got.mask, want.mask[rows])
+    np.testing.assert_array_equal(got.values, want.values[rows])
