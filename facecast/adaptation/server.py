@@ -1179,7 +1179,7 @@ def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
     bytes."""
     web = require("aiohttp.web")
 
-    from facecast.adaptation import engine, transform
+    from facecast.adaptation import engine, live, transform
 
     content, disk = check_limits(root, max_body=max_body, timeout=timeout,
                                  cache_items=cache_items, threads=threads, cache_dir=cache_dir,
@@ -1206,6 +1206,7 @@ def make_app(root: Path, *, max_body: int = 256 * 1024, timeout: float = 20.0,
     app.router.add_post("/items/{name}/gbsd", _gbsd)
     app.router.add_get("/items/{name}/face", _face)
     app.router.add_post("/items/{name}/face", _face)
+    live.install(app, ENGINE_LOCK, valid_name, attach_pool)  # live items: docs/live.md
     return app
 
 
