@@ -176,9 +176,14 @@ class VariantCache:
                 log.warning("variant cache: cannot read %s (%s)", path, exc.strerror or exc)
             self.counters.misses += 1
             return None
-        with os.fdopen(fd, "rb") as handle:
-            st = os.fstat(handle.fileno())
-            data = handle.read() if stat.S_ISREG(st.st_mode) else b""
+        try:
+            with os.fdopen(fd, "rb") as handle:
+                st = os.fstat(handle.fileno())
+                data = handle.read() if stat.S_ISREG(st.st_mode) else b""
+        except OSError as exc:  # (ESTALE: removed by another machine's evictor meanwhile)
+            log.info("variant cache: cannot read %s (%s)", path.name, exc.strerror or exc)
+            self.counters.misses += 1
+            return None
         found = decode_entry(key, data)
         if found is None:
             self.counters.corrupt += 1
