@@ -372,3 +372,27 @@ def test_concurrent_evictors_and_readers(tmp_path):
     assert not wrong
     disk.evict()
     assert disk.usage()[1] <= 40_000
+
+
+def test_serve_refuses_bad_cache_options_in_one_line(tmp_path, capsys):
+    from facecast.cli import main
+    from facecast.cli.serve import cache_size
+
+    assert cache_size("512M") == 512 << 20 and cache_size("1000") == 1000
+    assert cache_size("2G") == 2 << 30
+    root = tmp_path / "root"
+    root.mkdir()
+    plain = tmp_path / "file"
+    plain.write_text("x")
+    for workers in ("1", "2"):
+        assert main(["serve", "--root", str(root), "--port", "0", "--workers", workers,
+                     "--cache-dir", str(plain)]) == 2
+        err = capsys.readouterr().err
+        assert "cache folder" in err and str(plain) in err and "Traceback" not in err
+    for bad in ("0", "-5", "lots", "12X"):
+        with pytest.raises(SystemExit) as stop:
+            main(["serve", "--root", str(root), "--cache-size", bad])
+        assert stop.value.code == 2
+    assert main(["serve", "--root", str(root), "--threads", "0"]) == 2
+    assert "--threads 0" in capsys.readouterr().err
+    assert not list(tmp_path.glob("**/*.tmp"))
