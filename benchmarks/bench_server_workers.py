@@ -173,12 +173,14 @@ def main() -> None:
                     load = _load()
                     before = _cpu(pids)
                     rate, client_ms, bad = _measure(port, requests, args.connections)
-                    used = [f"{b - a:.1f}" for a, b in zip(before, _cpu(pids), strict=True)]
+                    spent = [b - a for a, b in zip(before, _cpu(pids), strict=True)]
+                    used = [f"{v:.1f}" for v in spent]
+                    server_ms = 1000 * sum(spent) / len(requests)
                     figures[workers, label] = rate
                     print(f"  {workers} worker process(es), {label:<8s} {rate:8.1f} requests/s"
-                          f"  (client CPU {client_ms:.3f} ms/request; server CPU s per "
-                          f"process {'/'.join(used)}; {len(requests)} requests, {bad} not "
-                          f"200; load before {load})")
+                          f"  (CPU per request: server {server_ms:.2f} ms, client "
+                          f"{client_ms:.2f} ms; server CPU s per process {'/'.join(used)}; "
+                          f"{len(requests)} requests, {bad} not 200; load before {load})")
             finally:
                 proc.send_signal(signal.SIGINT)
                 try:
