@@ -193,7 +193,7 @@ def site(tmp_path_factory):
     root.mkdir()
     content = Content(root)
     cache = base / "cache"
-    shared = ("--cache-dir", str(cache), "--cache-size", "64M")
+    shared = ("--cache-dir", str(cache), "--cache-size", "64M", "--timeout", "150")
     servers = {"a": Server(root, base / "a.log", *shared, "--threads", "1"),
                "b": Server(root, base / "b.log", *shared),
                "w": Server(root, base / "w.log", *shared, "--workers", "2")}
@@ -285,7 +285,8 @@ def test_the_bound_holds_and_eviction_racing_reads_is_harmless(tmp_path):
     bound = 4 * one  # a few variants' worth (each is a stream and a gBSD): passes must evict
     for context in contexts:
         content.expected("talk", context)
-    apps = [server_mod.make_app(root, cache_dir=cache, cache_size=bound, cache_items=2)
+    apps = [server_mod.make_app(root, cache_dir=cache, cache_size=bound, cache_items=2,
+                                timeout=150.0)
             for _ in range(2)]
     with served(apps[0]) as port_a, served(apps[1]) as port_b:
         urls = [f"http://127.0.0.1:{port_a}", f"http://127.0.0.1:{port_b}"]
