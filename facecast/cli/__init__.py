@@ -29,7 +29,7 @@ COMMANDS: tuple[str, ...] = ("info", "encode", "adapt", "package", "decode", "fa
                              "pose", "demo",
                              "render", "play", "face2d", "svg", "serve", "fetch", "capture",
                              "say", "lipsync", "gaze", "mix", "express", "profiles", "import",
-                             "export", "gltf", "ttx")
+                             "export", "gltf", "ttx", "batch")
 
 #: The exit code after the reader of standard output went away (128 + SIGPIPE, as a shell
 #: reports a program that a closed pipe stopped).
