@@ -14,13 +14,13 @@ from pathlib import Path
 
 from facecast.fileio import write_bytes_atomic, write_text_atomic
 
-__all__ = ["COLUMNS", "CSV_NAME", "JSONL_NAME", "Manifest", "file_sha256", "inputs_sha256"]
+__all__ = ["COLUMNS", "CSV_NAME", "JSONL_NAME", "Manifest", "file_sha256", "options_text"]
 
 JSONL_NAME = "manifest.jsonl"
 CSV_NAME = "manifest.csv"
 #: The columns of a row, in the CSV's order.
-COLUMNS = ("task", "step", "profile", "input", "input_sha256", "output", "bytes", "decision",
-           "seconds", "status", "error")
+COLUMNS = ("task", "step", "profile", "input", "input_sha256", "face", "face_sha256", "options",
+           "output", "bytes", "decision", "seconds", "status", "error")
 #: A row's status: made by this run, failed, or made by an earlier run and found unchanged.
 STATUSES = ("ok", "failed", "skipped")
 
@@ -34,15 +34,9 @@ def file_sha256(path: str | os.PathLike) -> str:
     return digest.hexdigest()
 
 
-def inputs_sha256(hashes: Iterable[str], params: Iterable[tuple[str, str]]) -> str:
-    """The hash a task's outputs derive from: its one input's SHA-256 when it has no options,
-    else the SHA-256 of its inputs' hashes and its options (so a changed face or option
-    changes it)."""
-    hashes, params = list(hashes), list(params)
-    if len(hashes) == 1 and not params:
-        return hashes[0]
-    text = json.dumps({"inputs": hashes, "options": params}, sort_keys=True)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+def options_text(params: Iterable[tuple[str, str]]) -> str:
+    """A task's options as the manifest shows them: NAME=VALUE joined by ';'."""
+    return ";".join(f"{k}={v}" for k, v in params)
 
 
 class Manifest:

@@ -13,9 +13,9 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from facecast.batch.manifest import Manifest
+from facecast.batch.manifest import Manifest, options_text
 from facecast.batch.plan import Task
-from facecast.batch.tasks import error_line, execute, failed_rows, task_hash
+from facecast.batch.tasks import error_line, execute, failed_rows, task_hashes
 from facecast.extras import MissingExtraError
 from facecast.fileio import sweep_leftovers
 
@@ -64,8 +64,9 @@ def connect(stack: ExitStack, workers: int = 1, scheduler: str | None = None):
 
 def skipped_rows(task: Task, manifest: Manifest, out_dir: Path,
                  hashes: dict[str, str]) -> list[dict] | None:
-    """The rows of a task an earlier run made (recorded ok, its input hash unchanged, each
-    output there with its recorded size) marked skipped; None when it must run."""
+    """The rows of a task an earlier run made (recorded ok, the SHA-256 of its input and face
+    and its options unchanged, each output there with its recorded size) marked skipped;
+    None when it must run."""
     recorded = [manifest.recorded(task.key, out) for out in task.outputs]
     if any(r is None or r.get("status") not in ("ok", "skipped") for r in recorded):
         return None
@@ -76,10 +77,12 @@ def skipped_rows(task: Task, manifest: Manifest, out_dir: Path,
         except OSError:
             return None
     try:
-        sha = task_hash(task, hashes)
+        sha = task_hashes(task, hashes) + [None]
     except OSError:
         return None
-    if any(r.get("input_sha256") != sha for r in recorded):
+    options = options_text(task.params)
+    if any(r.get("input_sha256") != sha[0] or r.get("options") != options
+           or (task.face_source and r.get("face_sha256") != sha[1]) for r in recorded):
         return None
     return [{**r, "status": "skipped", "seconds": 0.0, "error": None} for r in recorded]
 
