@@ -261,7 +261,7 @@ def test_an_animation_with_its_face_is_packaged_and_adapted_jointly(tmp_path):
 
     root = write_catalogue(tmp_path / "catalogue", clips=1, corrupt=False)
     (root / "faces").mkdir()
-    write_face(default_face(300), root / "faces" / "clip0.xml")
+    write_face(default_face(500), root / "faces" / "clip0.xml")
     catalogue = scan(root)
     assert [(a.shown, a.face and a.face.shown) for a in catalogue.animations] == \
         [("clips/clip0.fap", "faces/clip0.xml"), ("talk.fba", None)]
