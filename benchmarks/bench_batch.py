@@ -46,6 +46,12 @@ def load() -> str:
     return ", ".join(f"{v:.2f}" for v in os.getloadavg())
 
 
+def warm(tasks, folder: str) -> None:
+    """Run one clip's tasks in this process (imports, numba's cache), outside the timing."""
+    for task in tasks:
+        execute(task, folder + f"/{os.getpid()}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clips", type=int, default=24)
@@ -64,8 +70,7 @@ def main() -> None:
               f"{','.join(profiles)}: {len(tasks)} tasks; load {load()}")
 
         # warm this process (imports, numba's cache) on one clip, then the plain loop
-        for task in tasks[: int(per_clip)]:
-            execute(task, str(Path(tmp) / "warm"))
+        warm(tasks[: int(per_clip)], str(Path(tmp) / "warm"))
         by_step: dict[str, list[float]] = defaultdict(list)
         start = time.perf_counter()
         for task in tasks:
@@ -81,36 +86,38 @@ def main() -> None:
             print(f"  {step:16s} {statistics.mean(times) * 1000:8.1f} ms mean "
                   f"({len(times)} tasks)")
 
-        # Dask startup: a local cluster running one tiny plan (a cluster start and a first,
-        # cold task per worker)
+        # Dask: a local cluster per worker count, started and warmed (every worker runs one
+        # clip's tasks) before the clock starts; the start is timed on its own
+        from distributed import Client, LocalCluster
+
         figures = {}
         for workers in (1, 2):
             t0 = time.perf_counter()
-            run_batch(tasks[:1], Path(tmp) / f"start{workers}", workers=workers)
-            startup = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            summary = run_batch(tasks, Path(tmp) / f"dask{workers}", workers=workers)
-            wall = time.perf_counter() - t0
+            with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                              dashboard_address=None) as cluster, Client(cluster) as client:
+                client.run(warm, tasks[: int(per_clip)], str(Path(tmp) / "warm"))
+                startup = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                summary = run_batch(tasks, Path(tmp) / f"dask{workers}", client=client)
+                wall = time.perf_counter() - t0
             assert summary.failed == 0 and summary.ok == len(tasks)
-            figures[workers] = (wall, startup)
+            figures[workers] = wall
             print(f"dask, {workers} worker process{'es' if workers > 1 else ''}: {wall:.2f} s "
-                  f"wall ({args.clips / wall:.2f} files/s), of which about {startup:.2f} s is "
-                  f"starting the cluster and warming its workers; load {load()}")
-        wall1, start1 = figures[1]
-        wall2, start2 = figures[2]
-        overhead = max(0.0, (wall1 - start1) - loop) / len(tasks)
-        print(f"speed-up with 2 workers: {wall1 / wall2:.2f}x overall, "
-              f"{(wall1 - start1) / max(1e-9, wall2 - start2):.2f}x past startup "
-              "(target >= 1.7x on 2 quiet cores)")
-        print(f"Dask per-task overhead (1 worker, past startup, against the plain loop): "
-              f"{overhead * 1000:.1f} ms per task")
+                  f"({args.clips / wall:.2f} files/s; starting and warming the cluster "
+                  f"took {startup:.2f} s more); load {load()}")
+        wall1, wall2 = figures[1], figures[2]
+        overhead = max(0.0, wall1 - loop) / len(tasks)
+        speedup = wall1 / wall2
+        print(f"speed-up with 2 workers: {speedup:.2f}x (target >= 1.7x on 2 quiet cores)")
+        print(f"Dask per-task overhead (1 worker against the plain loop): "
+              f"{overhead * 1000:.1f} ms per task ({(wall1 - loop) / loop:+.0%})")
 
         # projection: 100,000 clips x 5 profiles on 32 workers
         encode = sum(statistics.mean(by_step[s]) for s in ("encode-plain", "encode-scalable"))
         adapt = statistics.mean(by_step["adapt"])
         n_tasks = PROJECT_CLIPS * (2 + PROJECT_PROFILES)
         work = PROJECT_CLIPS * (encode + PROJECT_PROFILES * adapt) + n_tasks * overhead
-        efficiency = min(1.0, (wall1 - start1) / max(1e-9, wall2 - start2) / 2)
+        efficiency = min(1.0, speedup / 2)
         hours = work / (PROJECT_WORKERS * efficiency) / 3600
         scheduler = n_tasks * 1e-3 / 3600  # ~1 ms of the scheduler per task (Dask's figure)
         print(f"projection: {PROJECT_CLIPS:,} clips x {PROJECT_PROFILES} profiles = "

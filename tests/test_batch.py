@@ -245,6 +245,8 @@ def test_bad_arguments_exit_2(tmp_path, capsys):
     assert "--profiles pc,fridge: fridge is no profile" in capsys.readouterr().err
     assert main(["batch", str(tmp_path / "none"), "-o", str(tmp_path / "o")]) == 2
     assert main(["batch", str(root), "-o", str(tmp_path / "o"), "--workers", "0"]) == 2
+    assert main(["batch", str(root), "-o", str(tmp_path / "o"), "--segment-frames", "7"]) == 2
+    assert "--segment-frames 7: " in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
 

@@ -88,11 +88,13 @@ def skipped_rows(task: Task, manifest: Manifest, out_dir: Path,
 
 
 def run_batch(tasks: Sequence[Task], out_dir: str | os.PathLike, *, workers: int = 1,
-              scheduler: str | None = None,
+              scheduler: str | None = None, client=None,
               on_done: Callable[[list[dict]], None] | None = None,
               on_start: Callable[[int, int], None] | None = None) -> BatchSummary:
-    """Run the tasks (in dependency order) on Dask, skipping those an earlier run made;
-    ``on_start(total, skipped)`` is called once planned, ``on_done(rows)`` per task."""
+    """Run the tasks (in dependency order) on Dask, skipping those an earlier run made: on
+    ``client`` (a distributed.Client, left open), else on the cluster at ``scheduler``, else
+    on a local cluster of ``workers`` processes; ``on_start(total, skipped)`` is called once
+    planned, ``on_done(rows)`` per task."""
     out = Path(out_dir).absolute()
     out.mkdir(parents=True, exist_ok=True)
     manifest = Manifest(out)
@@ -132,7 +134,8 @@ def run_batch(tasks: Sequence[Task], out_dir: str | os.PathLike, *, workers: int
             on_start(len(tasks), summary.skipped)
         if pending:
             with ExitStack() as stack:
-                client = connect(stack, workers, scheduler)
+                if client is None:
+                    client = connect(stack, workers, scheduler)
                 _drive(client, pending, str(out), status, record)
     except KeyboardInterrupt:
         summary.interrupted = True

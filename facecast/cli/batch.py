@@ -78,6 +78,12 @@ def run(args: argparse.Namespace) -> int:
             face_levels(args.levels, 1_000_000)
         except FacecastError as exc:
             raise OptionError("levels", str(exc).split(": ", 1)[-1], args.levels) from None
+    from facecast.codec.fba.syntax import EncodeOptions, EncoderOptionError
+
+    try:  # checked once here, not failed in every encode task
+        EncodeOptions(segment_frames=args.segment_frames)
+    except EncoderOptionError as exc:
+        raise FacecastError(exc.worded("--segment-frames")) from None
     tasks = build_plan(catalogue, options)
     if args.render and any(a.face is None for a in catalogue.animations):
         note("previews are drawn on an animation's face: animations without one (no "
