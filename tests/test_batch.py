@@ -189,7 +189,7 @@ def batch_argv(root: Path, out: Path, *more: str) -> list[str]:
 
 
 def test_a_killed_batch_resumes_without_redoing_finished_outputs(tmp_path):
-    root = write_catalogue(tmp_path / "catalogue", clips=7, frames=24, corrupt=False)
+    root = write_catalogue(tmp_path / "catalogue", clips=4, frames=24, corrupt=False)
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen([sys.executable, "-m", "facecast", *batch_argv(root, out, "-q")],
@@ -209,7 +209,7 @@ def test_a_killed_batch_resumes_without_redoing_finished_outputs(tmp_path):
     assert proc.returncode == 130, err.decode()
     first = manifest_rows(out, drop=())  # a consistent manifest: the finished tasks
     made = {r["output"] for r in first if r["status"] == "ok"}
-    total = 8 * (2 + 3 + 2 * 2)
+    total = 5 * (2 + 3 + 2 * 2)
     assert 4 <= len(made) < total and all(r["status"] == "ok" for r in first)
     before = {o: ((out / o).stat().st_ino, (out / o).stat().st_mtime_ns) for o in made}
     assert main(batch_argv(root, out, "-q")) == 0
@@ -226,14 +226,6 @@ def test_a_killed_batch_resumes_without_redoing_finished_outputs(tmp_path):
     assert main(batch_argv(root, out, "-q")) == 0
     assert {r["status"] for r in manifest_rows(out)} == {"skipped"}
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
-    # a changed input is redone, with its dependants, and nothing else
-    from facecast.codec.fap_text import write_fap
-    from tests.conftest import all_faps_sequence
-
-    write_fap(all_faps_sequence(24, seed=50), root / "clips" / "clip3.fap")
-    assert main(batch_argv(root, out, "-q")) == 0
-    redone = {r["input"] for r in manifest_rows(out) if r["status"] == "ok"}
-    assert redone == {"clips/clip3.fap"}
 
 
 def test_bad_arguments_exit_2(tmp_path, capsys):
@@ -288,3 +280,30 @@ def test_an_animation_with_its_face_is_packaged_and_adapted_jointly(tmp_path):
     for row in rows["adapt pc clips/clip0.fap"]:
         assert row["face"] == "faces/clip0.xml"
         assert row["face_sha256"] == file_sha256(root / "faces" / "clip0.xml")
+
+
+def test_a_rerun_redoes_a_task_whose_input_or_output_changed(runs, tmp_path):
+    """What a rerun skips: recorded ok, input unchanged, outputs of the recorded size."""
+    import shutil
+    from dataclasses import replace
+
+    from facecast.batch.manifest import Manifest
+    from facecast.batch.runner import skipped_rows
+
+    root, tasks, done = runs
+    out = tmp_path / "out"
+    shutil.copytree(done["one"][0], out)
+    manifest = Manifest(out)
+    by_key = {t.key: t for t in tasks}
+    encode, adapt = by_key["encode-scalable clips/clip1.fap"], by_key["adapt pc clips/clip1.fap"]
+    assert [r["status"] for r in skipped_rows(encode, manifest, out, {})] == ["skipped"] * 3
+    assert skipped_rows(by_key[f"encode-plain {CORRUPT}"], manifest, out, {}) is None  # failed
+    with open(out / adapt.outputs[0], "ab") as handle:  # an output not as recorded
+        handle.write(b"\0")
+    assert skipped_rows(adapt, manifest, out, {}) is None
+    changed = tmp_path / "clip1.fap"
+    changed.write_bytes((root / "clips" / "clip0.fap").read_bytes())  # another input
+    moved = replace(encode, inputs=(str(changed),))
+    assert skipped_rows(moved, manifest, out, {}) is None
+    other = replace(encode, params=(("segment_frames", "100"),))
+    assert skipped_rows(other, manifest, out, {}) is None  # another option

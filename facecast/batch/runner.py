@@ -4,6 +4,8 @@ as it completes, and on Ctrl-C cancel what is left and leave a consistent manife
 
 from __future__ import annotations
 
+import contextlib
+import glob
 import logging
 import os
 import uuid
@@ -123,6 +125,8 @@ def run_batch(tasks: Sequence[Task], out_dir: str | os.PathLike, *, workers: int
         for task in tasks:
             for name in task.outputs:
                 sweep_leftovers(out / name)
+                if task.step == "preview":
+                    _sweep_video(out / name)
             rows = skipped_rows(task, manifest, out, hashes)
             if rows is None:
                 pending.append(task)
@@ -142,6 +146,15 @@ def run_batch(tasks: Sequence[Task], out_dir: str | os.PathLike, *, workers: int
     finally:
         manifest.close(order)
     return summary
+
+
+def _sweep_video(target: Path) -> None:
+    """Remove the temporary files a killed video writer left beside ``target``
+    (``.NAME.XXXX.mp4``: they name no process, so this holds while one batch at a time
+    writes the folder)."""
+    for leftover in target.parent.glob(f".{glob.escape(target.name)}.*{target.suffix}"):
+        with contextlib.suppress(OSError):
+            leftover.unlink()
 
 
 def _drive(client, pending: deque[Task], out: str, status: dict[str, str],
