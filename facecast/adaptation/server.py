@@ -128,6 +128,7 @@ from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from facecast.adaptation import memory
 from facecast.adaptation.formats import ADAPTATION_FORMATS
 from facecast.adaptation.variant_cache import VariantCache, entry_key, variant_key
 from facecast.codec.formats import CODEC_FORMATS, HEAD_BYTES, FileFormat, FormatRegistry, article
@@ -196,8 +197,12 @@ class _HTTPProblem(Exception):
         self.message = message
 
 
-#: Seconds an idle keep-alive connection stays open (as common reverse proxies do).
-KEEPALIVE = 75.0
+#: Seconds a connection may go without a complete request header: an idle keep-alive
+#: connection, and one whose client sends its header slowly or not at all, is closed then.
+#: aiohttp (>= 3.14.5, the server extra's floor) arms this one timer from the connection's
+#: start and again after every response, and does not re-arm it while a header dribbles in
+#: (tests/test_server_hostile.py); it is ``serve --header-timeout``.
+KEEPALIVE = 30.0
 #: The longest error message a client is sent (a hostile value is never echoed whole).
 MAX_ERROR = 400
 
@@ -1090,14 +1095,27 @@ async def _adaptation_request(request: web.Request) -> _Request:
 
 
 async def _adapted(request: web.Request, kind: str) -> web.Response:
-    web = require("aiohttp.web")
-
     state = _state(request)
     name = request.match_info["name"]
     if not valid_name(name):
         raise _HTTPProblem(404, f"no item called {name[:64]!r}")
     files = state.files(name)  # 404 before reading a body for an unknown item
     req = await _adaptation_request(request)
+    try:
+        return await _variant_response(state, name, files, req, kind)
+    finally:
+        if isinstance(req.source, bytes) and len(req.source) >= memory.TRIM_AFTER_BYTES:
+            # the native memory of parsing a large UED goes back to the system, once the
+            # adapting thread has let go of its tree (the answer does not wait for it)
+            loop = asyncio.get_running_loop()
+            loop.call_later(memory.TRIM_DELAY, loop.run_in_executor, None,
+                            memory.release_memory)
+
+
+async def _variant_response(state: _State, name: str, files, req: _Request,
+                            kind: str) -> web.Response:
+    web = require("aiohttp.web")
+
     if kind == "face" and not isinstance(files, _DidlFiles):
         raise _HTTPProblem(404, f"the item {name!r} is a FAP stream, not a Digital Item: "
                            "it has no face")
@@ -1279,12 +1297,21 @@ def server_url(host: str, port: int) -> str:
     return f"http://[{host}]:{port}/" if ":" in host else f"http://{host}:{port}/"
 
 
+def check_header_timeout(seconds: float) -> float:
+    """The header timeout, checked: a positive number of seconds."""
+    if not (isinstance(seconds, int | float) and 0 < seconds < float("inf")):
+        raise FacecastError(f"header_timeout must be a positive number of seconds, not "
+                            f"{seconds!r}")
+    return float(seconds)
+
+
 async def _serve(app: web.Application, host: str, port: int,
-                 on_ready: Callable[[str], None] | None) -> None:
+                 on_ready: Callable[[str], None] | None, header_timeout: float) -> None:
     web = require("aiohttp.web")
 
-    # an idle keep-alive connection is closed after KEEPALIVE s (aiohttp's default is an hour)
-    runner = web.AppRunner(app, handle_signals=False, keepalive_timeout=KEEPALIVE)
+    # a connection without a complete request header for header_timeout s is closed (idle
+    # keep-alive or slow header alike; aiohttp's default is an hour)
+    runner = web.AppRunner(app, handle_signals=False, keepalive_timeout=header_timeout)
     await runner.setup()
     try:
         site = web.TCPSite(runner, host, port)
@@ -1315,17 +1342,23 @@ async def _serve(app: web.Application, host: str, port: int,
 
 
 def serve(root: str | os.PathLike, host: str = "127.0.0.1", port: int = 8080, *,
-          on_ready: Callable[[str], None] | None = None, **limits) -> None:
+          on_ready: Callable[[str], None] | None = None, header_timeout: float = KEEPALIVE,
+          **limits) -> None:
     """Serve a content root until Ctrl-C (or SIGTERM); ``on_ready`` gets the URL once the
     server listens. ``limits`` are make_app's keywords."""
-    serve_app(make_app(Path(root), **limits), host, port, on_ready=on_ready)
+    check_header_timeout(header_timeout)
+    serve_app(make_app(Path(root), **limits), host, port, on_ready=on_ready,
+              header_timeout=header_timeout)
 
 
 def serve_app(app: web.Application, host: str = "127.0.0.1", port: int = 8080, *,
-              on_ready: Callable[[str], None] | None = None) -> None:
+              on_ready: Callable[[str], None] | None = None,
+              header_timeout: float = KEEPALIVE) -> None:
     """Serve an application made by make_app (or one that adds routes to it) until Ctrl-C
-    (or SIGTERM); ``on_ready`` gets the URL once the server listens."""
+    (or SIGTERM); ``on_ready`` gets the URL once the server listens; a connection without a
+    complete request header for ``header_timeout`` seconds is closed."""
+    header_timeout = check_header_timeout(header_timeout)
     try:
-        asyncio.run(_serve(app, host, port, on_ready))
+        asyncio.run(_serve(app, host, port, on_ready, header_timeout))
     except KeyboardInterrupt:
         pass

@@ -29,6 +29,9 @@ def run(args: argparse.Namespace) -> int:
     for option, value in (("--workers", args.workers), ("--threads", args.threads)):
         if value < 1:
             raise FacecastError(f"{option} {value}: use 1 or more")
+    if not 0 < args.header_timeout < float("inf"):
+        raise FacecastError(f"--header-timeout {args.header_timeout:g}: give a positive number "
+                            "of seconds")
     if args.cache_items < 0:
         raise FacecastError(f"--cache-items {args.cache_items}: use 0 or more")
     if not logging.getLogger().handlers:
@@ -43,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
         def ready(url: str) -> None:
             print(f"facecast: serving on {url}  (Ctrl-C to stop)", flush=True)
 
-        serve(args.root, host=args.host, port=args.port, on_ready=ready, face=face, **limits)
+        serve(args.root, host=args.host, port=args.port, on_ready=ready, face=face,
+              header_timeout=args.header_timeout, **limits)
     else:
         from facecast.web.workers import serve_workers
 
@@ -52,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
                   "stop)", flush=True)
 
         serve_workers(args.root, host=args.host, port=args.port, workers=args.workers,
-                      on_ready=ready, face=face, **limits)
+                      on_ready=ready, face=face, header_timeout=args.header_timeout, **limits)
     print("facecast: server stopped", flush=True)
     return 0
 
@@ -72,6 +76,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="largest UED body accepted (default 262144)")
     p.add_argument("--timeout", type=float, default=20.0, metavar="SECONDS",
                    help="longest a request may take before 503 (default 20)")
+    p.add_argument("--header-timeout", type=float, default=30.0, metavar="SECONDS",
+                   help="close a connection that has not sent a complete request header for "
+                   "this long: an idle keep-alive one or a client dribbling its header "
+                   "(default 30)")
     p.add_argument("--cache-items", type=int, default=64, metavar="N",
                    help="adapted variants kept in memory by each process (default 64; 0: none)")
     p.add_argument("--cache-dir", metavar="DIR", help="keep adapted variants on disk in DIR, "

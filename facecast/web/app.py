@@ -258,7 +258,10 @@ def make_app(root: Path, *, face: FaceModel | None = None, max_body: int = 256 *
 
 
 def serve(root: str | os.PathLike, host: str = "127.0.0.1", port: int = 8080, *,
-          on_ready=None, face: FaceModel | None = None, **limits) -> None:
+          on_ready=None, face: FaceModel | None = None, header_timeout: float = server.KEEPALIVE,
+          **limits) -> None:
     """Serve a content root with the player until Ctrl-C (or SIGTERM); ``on_ready`` gets the
     URL once the server listens. ``limits`` are make_app's keywords."""
-    server.serve_app(make_app(Path(root), face=face, **limits), host, port, on_ready=on_ready)
+    server.check_header_timeout(header_timeout)
+    server.serve_app(make_app(Path(root), face=face, **limits), host, port, on_ready=on_ready,
+                     header_timeout=header_timeout)

@@ -53,7 +53,7 @@ def _bind(host: str, port: int) -> str:
 def serve_workers(root: str | os.PathLike, host: str = "127.0.0.1", port: int = 8080, *,
                   workers: int = 2, on_ready: Callable[[str], None] | None = None,
                   face: FaceModel | None = None, cache_dir: str | os.PathLike | None = None,
-                  **limits) -> None:
+                  header_timeout: float = server.KEEPALIVE, **limits) -> None:
     """Serve a content root with the player from ``workers`` processes until Ctrl-C (or
     SIGTERM); ``on_ready`` gets the URL once the port is bound. ``limits`` are
     facecast.web.app.make_app's keywords."""
@@ -62,6 +62,7 @@ def serve_workers(root: str | os.PathLike, host: str = "127.0.0.1", port: int = 
     if not (isinstance(workers, int) and workers >= 1):
         raise FacecastError(f"workers must be 1 or more, not {workers!r}")
     server.check_limits(root, cache_dir=cache_dir, **limits)  # refuse here, not in each worker
+    header_timeout = server.check_header_timeout(header_timeout)
     temporary = None
     if cache_dir is None:
         temporary = cache_dir = tempfile.mkdtemp(prefix="facecast-variants-")
@@ -71,7 +72,8 @@ def serve_workers(root: str | os.PathLike, host: str = "127.0.0.1", port: int = 
             holder = _hold_port(host, port)
             port = holder.getsockname()[1]
         _run(base.BaseApplication, Path(root), host, port, workers, on_ready, face,
-             dict(limits, cache_dir=cache_dir), reuse_port=holder is not None)
+             dict(limits, cache_dir=cache_dir), reuse_port=holder is not None,
+             header_timeout=header_timeout)
     finally:
         if holder is not None:
             holder.close()
@@ -100,7 +102,7 @@ def _hold_port(host: str, port: int) -> socket.socket:
 
 def _run(base_class: type, root: Path, host: str, port: int, workers: int,
          on_ready: Callable[[str], None] | None, face: FaceModel | None, limits: dict, *,
-         reuse_port: bool) -> None:
+         reuse_port: bool, header_timeout: float) -> None:
     async def build():
         """The worker's application and runner (in the worker, after the fork)."""
         from aiohttp import web
@@ -108,7 +110,7 @@ def _run(base_class: type, root: Path, host: str, port: int, workers: int,
         from facecast.web.app import make_app
 
         app = make_app(root, face=face, **limits)
-        return web.AppRunner(app, handle_signals=False, keepalive_timeout=server.KEEPALIVE,
+        return web.AppRunner(app, handle_signals=False, keepalive_timeout=header_timeout,
                              shutdown_timeout=GRACE * 0.9)
 
     def when_ready(arbiter) -> None:
@@ -132,7 +134,7 @@ def _run(base_class: type, root: Path, host: str, port: int, workers: int,
         "worker_class": "aiohttp.GunicornWebWorker",
         "timeout": _HEARTBEAT,
         "graceful_timeout": int(GRACE),
-        "keepalive": int(server.KEEPALIVE),
+        "keepalive": max(1, round(header_timeout)),
         "proc_name": "facecast-serve",
         "when_ready": when_ready,
         "post_fork": post_fork,
