@@ -101,7 +101,7 @@ def run():
                     sub.change_context("thin-link")
 
         threads = [threading.Thread(target=read, args=(p, s)) for p, s in subs.items()]
-        threads.append(threading.Thread(target=read, args=("changer", changer, 5)))
+        threads.append(threading.Thread(target=read, args=("changer", changer, 3)))
         source_done = asyncio.Event()
 
         async def slow_reader():  # in process: stops reading until the source has ended
@@ -123,6 +123,11 @@ def run():
                 with urllib.request.urlopen(f"http://127.0.0.1:{port}/items") as r:
                     out["listing"] = json.loads(r.read())
                 out["live_items"] = live.live_items(app)
+            if k == 30:  # the change is decided before the frames after it are sent
+                for _ in range(600):
+                    if live.hub_stats(app)["context_changes"]:
+                        break
+                    time.sleep(0.05)
             time.sleep(max(0.0, start + k / FPS - time.perf_counter()))
             publisher.send(seq.values[k], seq.mask[k], k, seq.visemes[k], seq.expressions[k])
         publisher.close()
@@ -165,7 +170,7 @@ def test_a_context_change_applies_from_the_next_segment(run):
     segs = run["changer"]
     pc = [s for s in segs if s.decision == run["pc"][0].decision]
     thin = [s for s in segs if s.decision == run["thin-link"][0].decision]
-    assert len(pc) >= 5 and thin and len(pc) + len(thin) == len(segs)
+    assert len(pc) >= 3 and thin and len(pc) + len(thin) == len(segs)
     assert max(s.index for s in pc) < min(s.index for s in thin)  # one switch, no going back
     check_segments(segs, run["seq"])
 
@@ -210,7 +215,7 @@ def test_frame_messages_round_trip_and_refuse_bad_ones():
 def test_the_byte_plan_cuts_every_segment_as_the_engine_does():
     """A plan derived from the engine's cut of one segment, applied to every segment with
     the same layout, gives the engine's own cut of that segment byte for byte."""
-    seq = demo_animation(1.2, FPS)
+    seq = demo_animation(0.48, FPS)
     decisions = [({"jaw": "high", "eyes": "high", "eyebrows": "high", "cheeks": "high",
                    "nose": "high", "ears": "high"}, 25.0),
                  ({"jaw": "medium", "eyes": "verylow", "eyebrows": "low", "cheeks": "low",
@@ -232,7 +237,7 @@ def test_the_byte_plan_cuts_every_segment_as_the_engine_does():
                 checked += 1
             else:
                 plans[key] = live.derive_plan(cut)
-    assert checked >= 2 * len(decisions)
+    assert checked >= 3 * len(decisions)
 
 
 def test_publishing_twice_or_badly_is_refused():
@@ -280,9 +285,10 @@ def test_capture_serial_publishes_and_fetch_live_leaves_a_valid_stream_when_kill
         out = tmp_path / "out.fba"  # fetch first: it waits for the item to start
         fetch = _cli("fetch", url, "--live", "--context", "pc", "-o", str(out),
                      "--timeout", "60")
+        assert "subscribing" in fetch.stdout.readline()  # waiting for the item
         sim = _cli("capture", "simulate", str(anim), "--port", device)
         assert "device on" in sim.stdout.readline()  # listening
-        cap = _cli("capture", "serial", device, "--publish", url, "--seconds", "3",
+        cap = _cli("capture", "serial", device, "--publish", url, "--seconds", "4",
                    "--retry", "1")
         try:
             segs = None
@@ -292,11 +298,13 @@ def test_capture_serial_publishes_and_fetch_live_leaves_a_valid_stream_when_kill
                     break
                 except LiveClientError:
                     time.sleep(0.1)
-            segs = [next(sub)]
-            while fetch.poll() is None and not (out.exists() and out.stat().st_size > 100):
-                segs.append(next(sub))  # the source goes on meanwhile
-            fetch.send_signal(signal.SIGKILL)  # mid-run
-            fetch.wait(30)
+            segs = []
+            for seg in sub:  # the source goes on meanwhile
+                segs.append(seg)
+                if out.exists() and out.stat().st_size > 100:
+                    break
+            fetch.send_signal(signal.SIGKILL)  # mid-run (unless the source ended first)
+            fetch_out = fetch.communicate(timeout=30)
             segs += list(sub)
             cap_out = cap.communicate(timeout=60)
             assert cap.returncode == 0, cap_out
@@ -307,6 +315,7 @@ def test_capture_serial_publishes_and_fetch_live_leaves_a_valid_stream_when_kill
                     p.wait(10)
     assert segs and [s.index for s in segs] == list(range(segs[0].index, segs[-1].index + 1))
     check_segments(segs, seq)
+    assert out.exists(), fetch_out
     got = decode_fba(out.read_bytes())  # killed at any moment: a whole stream
     want = stored_path(seq, segs[0].decision)
     assert got.n_frames > 0

@@ -18,9 +18,11 @@ costs averaged, their errors summed): each segment repeats its header and layer 
 the per-segment AQoS counts them, so the bandwidth limit sees the live bit rate. A subscriber
 decides on the segments measured when it decides (at least the first).
 
-Each subscriber has a queue of at most ``QUEUE_SEGMENTS`` segments; the hub puts every new
-segment in every queue and never waits: a full queue drops its oldest segment (the subscriber
-skips it and catches up with the source). Its sender awaits the socket's drain, so a slow
+The hub puts every new segment in every subscriber's queue and never waits. A subscriber whose
+sending waits for its reader (the socket's drain, or an in-process reader that has not asked
+for more) is slow: its queue then holds at most max(``QUEUE_SEGMENTS``, one second of)
+segments and drops its oldest (the subscriber skips it and catches up with the source); a
+queue that grows while the server itself is behind keeps up to ``WAIT_SEGMENTS``. A slow
 reader slows only itself. A context message (``{"context": P}`` or ``{"ued": XML}``) is decided
 again and applies from the next segment the subscriber is sent. A publisher that leaves ends
 the item: every subscriber is sent what it has queued, then ``{"type": "end"}`` and a close.
@@ -336,11 +338,14 @@ class _Subscriber:
         self.sent_decision: _Decision | None = None
         self.skipped = 0
         self.sent = 0
+        self.busy = False  # its sending is waiting for the reader
         self.ended = False
 
     def put(self, seg: _Segment) -> None:
-        # before its first decision a subscriber is not slow: it keeps up to WAIT_SEGMENTS
-        bound = self.item.queue_bound if self.decision is not None else WAIT_SEGMENTS
+        # a subscriber is slow while its sending waits (on the socket's drain, or on the
+        # in-process reader): then it skips; a queue that grows while the server works
+        # (deciding, cutting) keeps up to WAIT_SEGMENTS
+        bound = self.item.queue_bound if self.busy else WAIT_SEGMENTS
         while len(self.queue) >= bound:
             self.queue.popleft()
             self.skipped += 1
@@ -376,6 +381,7 @@ class _Item:
         self.next_frame = 0
         self.first_frame = 0
         self.segments = 0
+        self.measuring = 0
         self.encoded = 0
         self.bytes = 0
         self.order: asyncio.Queue = asyncio.Queue()
@@ -422,7 +428,9 @@ class _Item:
     def _flush(self) -> None:
         if not self.pending:
             return
-        measure = self.segments < AQOS_SEGMENTS
+        # the AQoS is measured on the first AQOS_SEGMENTS segments that carry a FAP
+        measure = self.measuring < AQOS_SEGMENTS and any(f[1].any() for f in self.pending)
+        self.measuring += measure
         fut = self.hub.submit(_encode_segment, self.segments, self.first_frame, self.pending,
                               self.fps, self.segment_frames, self.fap_quant, measure)
         self.order.put_nowait(fut)
@@ -541,6 +549,7 @@ class _Hub:
         self.contexts: dict = {}
         self.sockets: set = set()
         self.warmed: asyncio.Future | None = None
+        self.context_changes = 0  # context messages decided
         self.engine_cuts = 0  # cuts the engine made (the others copied by byte plans)
 
     async def warm_up(self) -> None:
@@ -615,7 +624,7 @@ def hub_stats(app: web.Application) -> dict[str, int]:
             "subscribers": sum(len(i.subscribers) for i in hub.items.values()),
             "segments": sum(i.encoded for i in hub.items.values()),
             "cuts": sum(len(i.cuts) for i in hub.items.values()),
-            "engine_cuts": hub.engine_cuts}
+            "engine_cuts": hub.engine_cuts, "context_changes": hub.context_changes}
 
 
 class LiveSource:
@@ -662,7 +671,9 @@ async def _segments(item: _Item, sub: _Subscriber) -> AsyncIterator[tuple]:
         changed = decision is not sub.sent_decision
         sub.sent_decision = decision
         sub.sent += 1
+        sub.busy = True
         yield seg, decision, data, fps, frames, changed
+        sub.busy = False
 
 
 async def subscribe(app: web.Application, name: str, context: str | bytes
@@ -738,6 +749,7 @@ async def _subscriber_socket(request: web.Request) -> web.StreamResponse:
             try:
                 source = _source_of(json.loads(msg.data))
                 sub.decision = await item.decide(source)
+                hub.context_changes += 1
             except (ValueError, FacecastError) as exc:
                 await ws.send_str(json.dumps({"type": "error", "error": _error_text(exc)}))
 
@@ -751,6 +763,7 @@ async def _subscriber_socket(request: web.Request) -> web.StreamResponse:
         async for seg, decision, data, fps, frames, changed in _segments(item, sub):
             if ws.closed:
                 break
+            # busy from here to the next segment (_segments): the sends await the drain
             if changed:
                 await ws.send_str(json.dumps({"type": "decision", "decision": decision.summary,
                                               "from_segment": seg.index}))

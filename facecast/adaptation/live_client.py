@@ -106,8 +106,10 @@ class LiveSubscription(Iterator[LiveSegment]):
                 self._ws = await self._session.ws_connect(url, max_msg_size=16 * 1024 * 1024)
                 break
             except self.aiohttp.WSServerHandshakeError as exc:
-                if exc.status == 404 and self.wait:  # not publishing yet: ask again
-                    await asyncio.sleep(0.2)
+                if exc.status == 404 and self.wait:  # not publishing yet: ask again, on a
+                    await self._session.close()       # new session (a refused handshake
+                    await asyncio.sleep(0.2)          # keeps its connection)
+                    self._session = self.aiohttp.ClientSession()
                     continue
                 failed = exc
                 break
@@ -206,10 +208,13 @@ def iter_live(url: str, context: str | bytes, timeout: float = 30.0, *,
 
 class Publisher:
     """A live source pushing frames to ``http://HOST:PORT/live/NAME`` at ``fps``: ``send``
-    queues a frame for a thread of its own that sends it; ``close`` ends the item."""
+    queues a frame for a thread of its own that sends it; ``close`` ends the item. The
+    constructor waits for the server's "ready" (a refusal raises there) unless ``wait`` is
+    False (then frames queue meanwhile, and a refusal raises at a later ``send``)."""
 
     def __init__(self, url: str, fps: float, *, timeout: float = 30.0,
-                 segment_frames: int = DEFAULT_SEGMENT_FRAMES, fap_quant: int = 1) -> None:
+                 segment_frames: int = DEFAULT_SEGMENT_FRAMES, fap_quant: int = 1,
+                 wait: bool = True) -> None:
         self.aiohttp = require("aiohttp")
         self.url = live_url(url, publish=True)
         self.fps = float(fps)
@@ -223,6 +228,8 @@ class Publisher:
         self._thread = threading.Thread(target=self._main, args=(hello,), daemon=True,
                                         name="facecast-publisher")
         self._thread.start()
+        if not wait:  # frames queue until the server is ready; a refusal shows at send
+            return
         if not self._ready.wait(self.timeout):
             self.error = self.error or f"no answer within {self.timeout:g} s"
         if self.error is not None:

@@ -154,7 +154,8 @@ def run_serial(args: argparse.Namespace) -> int:
                 if args.publish:
                     from facecast.adaptation.live_client import Publisher
 
-                    publisher = Publisher(args.publish, fps, fap_quant=args.fap_quant)
+                    publisher = Publisher(args.publish, fps, fap_quant=args.fap_quant,
+                                          wait=False)  # the device's lines go on
                     say(f"publishing to {args.publish}")
                 if solver_map is not None:
                     from facecast.capture.serial.live_markers import LiveMarkerSolver

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from facecast.cli.common import add_quiet, output
 
@@ -69,6 +70,7 @@ def run_live(args: argparse.Namespace) -> int:
     LiveEncoder.warm_up()
     say(f"subscribing to {args.url} (an item not publishing yet is waited for up to "
         f"{args.timeout:g} s)")
+    sys.stdout.flush()  # a script waiting on this line sees it now
     subscription = iter_live(args.url, context, timeout=args.timeout, wait=True)
     writer = None
     segments = frames = 0
