@@ -303,8 +303,9 @@ def test_capture_serial_publishes_and_fetch_live_leaves_a_valid_stream_when_kill
                 segs.append(seg)
                 if out.exists() and out.stat().st_size > 100:
                     break
-            fetch.send_signal(signal.SIGKILL)  # mid-run (unless the source ended first)
-            fetch_out = fetch.communicate(timeout=30)
+            if out.exists():
+                fetch.send_signal(signal.SIGKILL)  # mid-run
+            fetch_out = fetch.communicate(timeout=60)  # (else it ends with the source)
             segs += list(sub)
             cap_out = cap.communicate(timeout=60)
             assert cap.returncode == 0, cap_out
