@@ -838,19 +838,35 @@ async def _publisher_socket(request: web.Request) -> web.StreamResponse:
     return ws
 
 
+#: The live routes, as ``GET /`` lists them.
+ROUTES = [
+    {"method": "GET", "path": "/live/{name}", "query": ["context"], "required": ["context"],
+     "answers": "a WebSocket (docs/live.md): decision, segment and end messages as text JSON, "
+                "each segment a complete scalable FBA stream as a binary message; the client "
+                'may send {"context": PROFILE} or {"ued": XML} at any time'},
+    {"method": "GET", "path": "/live/{name}/publish",
+     "answers": 'a WebSocket (docs/live.md): first {"fps": F} as text JSON, then one binary '
+                'message per frame; {"type": "end"} or a close ends the item'},
+]
+
+
 async def _with_live_items(request: web.Request, handler) -> web.StreamResponse:
-    """GET /items lists the live items too, with ``"live": true``."""
+    """GET /items lists the live items too, with ``"live": true``; GET / the live routes."""
     response = await handler(request)
-    if request.path != "/items" or request.method != "GET" or response.status != 200:
-        return response
-    hub = _hub(request.app)
-    if not hub.items:
+    if request.path not in ("/", "/items") or request.method != "GET" or \
+            response.status != 200:
         return response
     web = require("aiohttp.web")
 
-    listing = json.loads(response.body)
-    listing += [item.listing() for item in hub.items.values() if not item.ended]
-    return web.json_response(listing)
+    answer = json.loads(response.body)
+    if request.path == "/":
+        answer["routes"] = answer.get("routes", []) + ROUTES
+        return web.json_response(answer)
+    hub = _hub(request.app)
+    if not hub.items:
+        return response
+    answer += [item.listing() for item in hub.items.values() if not item.ended]
+    return web.json_response(answer)
 
 
 def install(app: web.Application, lock, valid_name: Callable[[str], bool],
