@@ -433,6 +433,28 @@ def test_optimal_placement_beats_in_place(built, name):
             assert errors[0] == errors[1] == 0  # the input itself
 
 
+@pytest.mark.parametrize("name", ["default", "foreign"])
+def test_placement_keeps_the_worst_distance_of_the_same_vertices_in_place(built, name):
+    """Per mesh and coarse level, the placed level's Hausdorff distance to the finest mesh
+    (both ways, proven nearest triangles, points of its own) is no larger than that of the
+    same triangles with their vertices in place: placement never takes a level's worst
+    point farther (the fit's far corners go back, ``placement._guard``). 10 % slack: the
+    guard bounds the distance on its own sample points, this test samples others."""
+    _, _, _, sf = built(name)
+    for mesh_name, lv in sf.levels.items():
+        fine = sf.face.meshes[mesh_name]
+        for level in range(sf.n_levels - 1):
+            if not lv.placed(level):
+                continue
+            faces = lv.level_faces(level)
+            n = int(lv.vertex_counts[level])
+            placed = symmetric_distance(lv.positions[level], faces, fine.vertices,
+                                        fine.faces, count=4000, exact=True)[1]
+            in_place = symmetric_distance(fine.vertices[:n], faces, fine.vertices,
+                                          fine.faces, count=4000, exact=True)[1]
+            assert placed <= 1.1 * in_place, (mesh_name, level, placed, in_place)
+
+
 def test_bad_levels_are_refused():
     face = _foreign_model(ff.RINGS, ff.COLUMNS, ff.MOUTH_HALF_COLUMNS)
     for levels in ([], [0, 100], [2000, 1000], [1000, 1000], [1.5]):

@@ -77,27 +77,7 @@ def point_to_surface(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray
     points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
     if not len(faces):
         return np.full(len(points), np.inf)
-    tri = np.ascontiguousarray(vertices[faces], dtype=np.float64)
-    proxies, owners, radius = _proxies(tri)
-    k = min(candidates, len(proxies))
-    tree = cKDTree(proxies)
-    reach, near = tree.query(points, k=k)
-    reach = np.asarray(reach).reshape(len(points), k)
-    near = np.ascontiguousarray(owners[np.asarray(near, dtype=np.int64).reshape(len(points),
-                                                                                 k)])
-    out = _nearest_distance(points, tri, near)
-    if exact and k < len(proxies):
-        # not proven nearest: a triangle whose proxies are all beyond the k-th nearest one
-        # may still be nearer, by at most the proxies' radius
-        open_ = np.flatnonzero(out > reach[:, -1] - radius)
-        if len(open_):
-            balls = tree.query_ball_point(points[open_], out[open_] + radius)
-            sizes = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(balls))
-            ptr = np.concatenate([[0], np.cumsum(sizes)])
-            flat = owners[np.fromiter((i for b in balls for i in b), dtype=np.int64,
-                                      count=int(ptr[-1]))]
-            out[open_] = np.minimum(out[open_], _ragged_distance(points[open_], tri, flat, ptr))
-    return out
+    return SurfaceIndex(vertices, faces).distance(points, candidates, exact)
 
 
 class SurfaceIndex:
@@ -105,19 +85,45 @@ class SurfaceIndex:
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
         self.tri = np.ascontiguousarray(vertices[faces], dtype=np.float64)
-        proxies, self.owners, _ = _proxies(self.tri)
+        proxies, self.owners, self.radius = _proxies(self.tri)
         self.tree = cKDTree(proxies)
+
+    def _near(self, points: np.ndarray, candidates: int) -> tuple[np.ndarray, np.ndarray]:
+        k = min(candidates, self.tree.n)
+        reach, near = self.tree.query(points, k=k)
+        reach = np.asarray(reach).reshape(len(points), k)
+        near = np.ascontiguousarray(self.owners[np.asarray(near, dtype=np.int64)
+                                                .reshape(len(points), k)])
+        return reach, near
 
     def closest(self, points: np.ndarray, candidates: int = CANDIDATES
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For each point, the nearest point of the surface among its nearest proxies'
         triangles: distance (k,), triangle (k,) and barycentric weights (k, 3)."""
         points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-        k = min(candidates, self.tree.n)
-        _, near = self.tree.query(points, k=k)
-        near = np.ascontiguousarray(self.owners[np.asarray(near, dtype=np.int64)
-                                                .reshape(len(points), k)])
-        return _nearest_point(points, self.tri, near)
+        return _nearest_point(points, self.tri, self._near(points, candidates)[1])
+
+    def distance(self, points: np.ndarray, candidates: int = CANDIDATES,
+                 exact: bool = False) -> np.ndarray:
+        """Distance (k,) from each point to the nearest of its nearest proxies' triangles
+        (with ``exact``, to the proven nearest triangle)."""
+        points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        reach, near = self._near(points, candidates)
+        out = _nearest_distance(points, self.tri, near)
+        if exact and near.shape[1] < self.tree.n:
+            # not proven nearest: a triangle whose proxies are all beyond the k-th nearest
+            # one may still be nearer, by at most the proxies' radius
+            open_ = np.flatnonzero(out > reach[:, -1] - self.radius)
+            if len(open_):
+                balls = self.tree.query_ball_point(points[open_], out[open_] + self.radius)
+                sizes = np.fromiter((len(b) for b in balls), dtype=np.int64,
+                                    count=len(balls))
+                ptr = np.concatenate([[0], np.cumsum(sizes)])
+                flat = self.owners[np.fromiter((i for b in balls for i in b), dtype=np.int64,
+                                               count=int(ptr[-1]))]
+                out[open_] = np.minimum(out[open_],
+                                        _ragged_distance(points[open_], self.tri, flat, ptr))
+        return out
 
 
 def closest_points(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,

@@ -37,7 +37,8 @@ from scipy.sparse.linalg import spsolve
 from facecast.geometry.distance import SurfaceIndex, sample_surface
 from facecast.geometry.quadrics import mesh_quadrics
 
-__all__ = ["EIGEN_FLOOR", "FIT_ANCHOR", "FIT_CANDIDATES", "FIT_PASSES", "FIT_SAMPLES", "PLACEMENTS",
+__all__ = ["EIGEN_FLOOR", "FIT_AGREE", "FIT_ANCHOR", "FIT_CANDIDATES", "FIT_PASSES", "FIT_SAMPLES",
+           "GUARD_ROUNDS", "PLACEMENTS",
            "place_level", "quadric_positions"]
 
 #: The placements a multiresolution face can be built with.
@@ -53,6 +54,14 @@ FIT_CANDIDATES = 8
 #: Weight of the pull toward the previous positions in the fit, per vertex, as a share of the
 #: mean weight of the point ties a vertex carries.
 FIT_ANCHOR = 0.1
+#: A tie of the fit is kept only where the two surfaces' triangles face the same way within
+#: this cosine (60 degrees): ties across the closed mouth slit, lip to the other lip, pull
+#: the lips' vertices across it.
+FIT_AGREE = 0.5
+#: Rounds of the Hausdorff guard: the fitted level's vertices near its farthest points taken
+#: back to their quadric placement, until no point is farther than the quadric placement's
+#: farthest.
+GUARD_ROUNDS = 6
 #: A triangle smaller than this share of the squared size is taken as degenerate.
 _AREA_EPS = 1e-14
 
@@ -172,9 +181,83 @@ def _unflip(x: np.ndarray, x0: np.ndarray, faces: np.ndarray, normals: np.ndarra
         x[faces[bad]] = x0[faces[bad]]
 
 
+def _unit_normals(x: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit normals (m, 3) of the triangles at positions x (0 for a degenerate one)."""
+    t = x[faces]
+    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    return n / np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+
+
+class _BothWays:
+    """Points both ways between a level at positions x and the finest surface: the finest
+    points ``targets`` and the level's vertices and samples, each with an upper bound of its
+    distance to the other surface (its nearest proxies' triangles) made exact on demand, and
+    the level triangle it is nearest to or stands on."""
+
+    def __init__(self, x: np.ndarray, level_faces: np.ndarray, finest: SurfaceIndex,
+                 targets: np.ndarray, samples: int, seed: int) -> None:
+        self.level, self.finest, self.targets = SurfaceIndex(x, level_faces), finest, targets
+        d1, tri1, _ = self.level.closest(targets, FIT_CANDIDATES)
+        ltri, lbary = _on_level(x, level_faces, np.unique(level_faces), samples, seed)
+        self.lpoints = np.einsum("ij,ijk->ik", lbary, x[level_faces[ltri]])
+        d2 = finest.distance(self.lpoints, FIT_CANDIDATES)
+        self.d = np.concatenate([d1, d2])
+        self.tri = np.concatenate([tri1, ltri])
+        self.exact = np.zeros(len(self.d), dtype=bool)
+
+    def make_exact(self, idx: np.ndarray) -> None:
+        """Proven distances for the points idx."""
+        idx = idx[~self.exact[idx]]
+        n1 = len(self.targets)
+        a, b = idx[idx < n1], idx[idx >= n1]
+        if len(a):
+            self.d[a] = self.level.distance(self.targets[a], FIT_CANDIDATES, exact=True)
+        if len(b):
+            self.d[b] = self.finest.distance(self.lpoints[b - n1], FIT_CANDIDATES, exact=True)
+        self.exact[idx] = True
+
+    def beyond(self, bound: float) -> np.ndarray:
+        """The points (proven) farther than bound."""
+        self.make_exact(np.flatnonzero(self.d > bound))
+        return np.flatnonzero(self.d > bound)
+
+    def farthest(self) -> float:
+        """The largest distance (proven): the points whose bound could exceed it made exact,
+        the largest bounds first."""
+        top = 0.0
+        while True:
+            idx = np.flatnonzero((self.d > top) & ~self.exact)
+            if not len(idx):
+                return top
+            idx = idx[np.argsort(-self.d[idx])[:256]]
+            self.make_exact(idx)
+            top = max(top, float(self.d[idx].max()))
+
+
+def _guard(x: np.ndarray, placed: np.ndarray, x0: np.ndarray, level_faces: np.ndarray,
+           finest: SurfaceIndex, targets: np.ndarray, samples: int) -> np.ndarray:
+    """x with its farthest points brought within the Hausdorff distance of the safer of two
+    known placements, the quadric one (``placed``) and in place (``x0``): the corners of the
+    level triangles where a point (either way) lies farther from the other surface than any
+    does there taken back to it, round after round (``GUARD_ROUNDS``, then all of them)."""
+    bounds = [_BothWays(y, level_faces, finest, targets, samples, seed=31).farthest()
+              for y in (placed, x0)]
+    safe, bound = (placed, bounds[0]) if bounds[0] <= bounds[1] else (x0, bounds[1])
+    x = x.copy()
+    for _ in range(GUARD_ROUNDS):
+        ways = _BothWays(x, level_faces, finest, targets, samples, seed=31)
+        far = ways.beyond(bound)
+        if not len(far):
+            return x
+        corners = np.unique(level_faces[ways.tri[far]])
+        x[corners] = safe[corners]
+    return safe.copy()
+
+
 def _fit(x: np.ndarray, anchor: np.ndarray, free: np.ndarray, vertices: np.ndarray,
          faces: np.ndarray, finest: SurfaceIndex, targets: np.ndarray,
-         level_faces: np.ndarray, samples: int, seed: int) -> np.ndarray:
+         level_faces: np.ndarray, samples: int, seed: int,
+         target_tri: np.ndarray | None = None) -> np.ndarray:
     """One least-squares pass bringing the level's surface onto the finest one (``targets``:
     points on the finest surface, ``finest`` its search tree)."""
     nl = len(x)
@@ -191,6 +274,11 @@ def _fit(x: np.ndarray, anchor: np.ndarray, free: np.ndarray, vertices: np.ndarr
     rows_tri = np.concatenate([level_faces[tri], level_faces[ltri]])
     rows_w = np.concatenate([bary, lbary])
     rhs = np.concatenate([targets, lt])
+    if target_tri is not None:  # ties between surfaces facing apart (the two lips) dropped
+        ln, fn = _unit_normals(x, level_faces), _unit_normals(vertices, faces)
+        agree = np.concatenate([np.einsum("ij,ij->i", ln[tri], fn[target_tri]),
+                                np.einsum("ij,ij->i", ln[ltri], fn[ftri])]) > FIT_AGREE
+        rows_tri, rows_w, rhs = rows_tri[agree], rows_w[agree], rhs[agree]
     m = len(rhs)
     a = sp.csr_matrix((rows_w.ravel(), (np.repeat(np.arange(m), 3), rows_tri.ravel())),
                       shape=(m, nl))
@@ -265,11 +353,16 @@ def place_level(vertices: np.ndarray, faces: np.ndarray, level_faces: np.ndarray
         finest = SurfaceIndex(vertices, faces)
         targets = np.concatenate([vertices[np.unique(faces)],
                                   sample_surface(vertices, faces, samples, seed=11)])
+        target_tri = finest.closest(targets, FIT_CANDIDATES)[1]
+    placed = x
     for k in range(passes):
         fitted = _fit(x, x, ~stay, vertices, faces, finest, targets, level_faces, samples,
-                      seed=12 + k)
+                      seed=12 + k, target_tri=target_tri)
         x = _finish(fitted, x0, stay, lborder, vertices, edges, owner, level_faces,
                     normals[:nl])
+    if passes:
+        x = _guard(x, placed, x0, level_faces, finest, targets, samples)
+        x = _finish(x, x0, stay, lborder, vertices, edges, owner, level_faces, normals[:nl])
     return x
 
 
