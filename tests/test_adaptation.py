@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -292,7 +293,21 @@ def _cli(*args: str):
                           text=True, timeout=300)
 
 
-def test_encode_and_adapt_from_the_command_line(tmp_path):
+def _in_process(capsys, *args: str) -> SimpleNamespace:
+    """The command run by ``facecast.cli.main`` in this process (as ``_cli`` runs it in a
+    child): its exit code and what it printed."""
+    from facecast.cli import main
+
+    capsys.readouterr()
+    try:
+        code = main(list(args))
+    except SystemExit as exc:  # argparse's usage errors
+        code = exc.code
+    said = capsys.readouterr()
+    return SimpleNamespace(returncode=code, stdout=said.out, stderr=said.err)
+
+
+def test_encode_and_adapt_from_the_command_line(tmp_path, capsys):
     from facecast.codec.fap_text import write_fap
 
     seq = _all_faps(400, seed=2)
@@ -307,8 +322,8 @@ def test_encode_and_adapt_from_the_command_line(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "candidates" in r.stdout and "rejects" in r.stdout and "phone-svg" in r.stdout
     assert decode_scalable(out.read_bytes()).n_frames in (400, 200)
-    r = _cli("adapt", str(out), "--gbsd", str(gout), "--context", "pc", "-o",
-             str(tmp_path / "again.fba"), "--loa", "jaw=verylow", "--fps", "12.5")
+    r = _in_process(capsys, "adapt", str(out), "--gbsd", str(gout), "--context", "pc", "-o",
+                    str(tmp_path / "again.fba"), "--loa", "jaw=verylow", "--fps", "12.5")
     assert r.returncode == 0, r.stderr
     got = decode_scalable((tmp_path / "again.fba").read_bytes())
     assert got.fps == 12.5 and got.n_frames == 200
@@ -322,12 +337,12 @@ def test_encode_and_adapt_from_the_command_line(tmp_path):
                            (["--context", "pc", "--loa", "jaw=huge"], "huge"),
                            (["--context", "pc", "--fps", "7"], "12.5")):
         target = tmp_path / "never.fba"
-        r = _cli("adapt", str(tmp_path / "talk.fba"), "--gbsd", str(tmp_path / "talk.gbsd.xml"),
-                 "-o", str(target), *extra)
+        r = _in_process(capsys, "adapt", str(tmp_path / "talk.fba"), "--gbsd",
+                        str(tmp_path / "talk.gbsd.xml"), "-o", str(target), *extra)
         assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
         assert not target.exists()
-    r = _cli("adapt", str(tmp_path / "talk.fba"), "--gbsd", str(gout), "--context", "pc", "-o",
-             str(tmp_path / "never.fba"))
+    r = _in_process(capsys, "adapt", str(tmp_path / "talk.fba"), "--gbsd", str(gout),
+                    "--context", "pc", "-o", str(tmp_path / "never.fba"))
     assert r.returncode == 2 and "does not" in r.stderr and not (tmp_path / "never.fba").exists()
 
 
