@@ -14,16 +14,15 @@ from facecast.capture.writers import csv_text, trc_text, write_c3d
 from facecast.cli import main
 from facecast.codec.fap_text import read_fap
 from facecast.codec.feature_point_file import read_feature_points
+from tests.faces import animated_default_face
 
 from .test_capture_loop import TRUTH, truth_sequence
 
 
 @pytest.fixture(scope="module")
 def take(tmp_path_factory):
-    from facecast.animation.fat import build_fat
-    from facecast.model.default_face import default_face
 
-    face, _ = build_fat(default_face())
+    face, _ = animated_default_face()
     data, mapping = face_markers(face, truth_sequence())
     folder = tmp_path_factory.mktemp("take")
     (folder / "take.csv").write_text(csv_text(data, units="cm"))

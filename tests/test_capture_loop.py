@@ -30,6 +30,7 @@ from facecast.capture.writers import csv_text, trc_text, write_c3d
 from facecast.cli.common import registry
 from facecast.errors import OptionError
 from facecast.model.fap_sequence import FapSequence
+from tests.faces import animated_default_face
 
 FPS = 60.0
 N = 300
@@ -63,10 +64,8 @@ def truth_sequence() -> FapSequence:
 @pytest.fixture(scope="module")
 def clean():
     from facecast.animation.engine import Deformer
-    from facecast.animation.fat import build_fat
-    from facecast.model.default_face import default_face
 
-    face, _ = build_fat(default_face())
+    face, _ = animated_default_face()
     seq = truth_sequence()
     data, mapping = face_markers(face, seq, Deformer(face))
     return seq, data, mapping

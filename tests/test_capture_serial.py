@@ -35,6 +35,7 @@ from facecast.codec.fba import read_fba
 from facecast.model.demo_animation import demo_animation
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import QUANT_STEPS
+from tests.faces import animated_default_face
 
 from .test_capture_loop import truth_sequence
 
@@ -230,10 +231,8 @@ def test_simulate_loop_self_test(tmp_path, capsys):
 
 # ---------------------------------------------------------------------- marker lines
 def test_marker_lines_through_the_marker_pipeline():
-    from facecast.animation.fat import build_fat
-    from facecast.model.default_face import default_face
 
-    face, _ = build_fat(default_face())
+    face, _ = animated_default_face()
     truth = truth_sequence()[:150]
     data, mapping = face_markers(face, truth)
     lines = [marker_line(k, k * 1000 / data.fps, {

@@ -10,6 +10,7 @@ import sys
 
 import pytest
 
+from tests.faces import animated_default_face
 from tests.xvfb import virtual_display
 
 SCRIPT = r"""
@@ -51,11 +52,9 @@ def display():
 
 
 def test_live_window_shows_held_frames(display, tmp_path):
-    from facecast.animation.fat import build_fat
     from facecast.codec.face_xml import write_face
-    from facecast.model.default_face import default_face
 
-    face, _ = build_fat(default_face(triangles=1000))
+    face, _ = animated_default_face(1000)
     write_face(face, tmp_path / "face.xml")
     env = dict(os.environ, DISPLAY=display, SDL_VIDEODRIVER="x11", SDL_AUDIODRIVER="dummy")
     result = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path / "face.xml")],

@@ -10,6 +10,7 @@ import pytest
 
 from facecast.capture.video.dots import DEFAULT_LAYOUT, DotLayoutError, read_dot_layout
 from facecast.model.fap_sequence import FapSequence
+from tests.faces import animated_default_face
 from tests.test_capture_loop import truth_sequence
 
 STEP = 3  # every third frame of the 60 fps truth: 100 frames at 20 fps
@@ -34,12 +35,10 @@ def render_truth(seq: FapSequence, size=SIZE, dots: tuple[str, ...] = ()) -> lis
     import cv2
 
     from facecast.animation.engine import Deformer
-    from facecast.animation.fat import build_fat
-    from facecast.model.default_face import default_face
     from facecast.player.camera import Camera
     from facecast.player.render3d import Renderer
 
-    face, _ = build_fat(default_face())
+    face, _ = animated_default_face()
     w, h = size
     cam = Camera.fitted(np.array([[-0.09, -0.12, -0.02], [0.09, 0.09, 0.12]]), w, h)
     renderer = Renderer(face, w, h, cam)

@@ -14,6 +14,7 @@ import pytest
 from facecast.capture.video.detect2d import HICCUP, Gap, fit_similarity
 from facecast.capture.video.dots import DEFAULT_LAYOUT, reference_points, solve_dots
 from facecast.mpeg4.fapu import AU_RADIANS
+from tests.faces import animated_default_face
 
 FPS = 25.0
 N = 150
@@ -191,12 +192,10 @@ def render_spoilt(seq, size):
     import cv2
 
     from facecast.animation.engine import Deformer
-    from facecast.animation.fat import build_fat
-    from facecast.model.default_face import default_face
     from facecast.player.camera import Camera
     from facecast.player.render3d import Renderer
 
-    face, _ = build_fat(default_face())
+    face, _ = animated_default_face()
     w, h = size
     cam = Camera.fitted(np.array([[-0.09, -0.12, -0.02], [0.09, 0.09, 0.12]]), w, h)
     renderer = Renderer(face, w, h, cam)
