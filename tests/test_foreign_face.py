@@ -44,6 +44,20 @@ def run(*args: str | Path, cwd: Path | None = None) -> subprocess.CompletedProce
                           capture_output=True, text=True, timeout=120)
 
 
+def run_here(capsys, *args: str | Path) -> subprocess.CompletedProcess:
+    """The facecast command run by ``main`` in this process, reported as ``run`` reports the
+    real one (exit code, what it printed); for error checks where a child is not the point."""
+    from facecast.cli import main
+
+    capsys.readouterr()
+    try:
+        code = main([str(a) for a in args])
+    except SystemExit as exc:  # argparse's usage errors
+        code = exc.code
+    said = capsys.readouterr()
+    return subprocess.CompletedProcess(["facecast", *map(str, args)], code, said.out, said.err)
+
+
 def assert_clean_error(result: subprocess.CompletedProcess, *names: str,
                        output: Path | None = None) -> str:
     """Exit code 2, one stderr line that names each given file (and line), no traceback, and
@@ -403,16 +417,16 @@ def _points_file(path: Path, foreign: ForeignFace, extra: str, at_line: int) -> 
     return path
 
 
-def test_unknown_feature_point_id(bad, foreign):
+def test_unknown_feature_point_id(bad, foreign, capsys):
     points = _points_file(bad["tmp"] / "points.txt", foreign, "12.1 5", 7)
     out = bad["tmp"] / "face.xml"
-    line = assert_clean_error(run("fat", bad["glb"], "--points", points, "-o", out),
+    line = assert_clean_error(run_here(capsys, "fat", bad["glb"], "--points", points, "-o", out),
                               str(points), output=out)
     assert f"{points}:7" in line and "12.1" in line
 
 
 @pytest.mark.parametrize("form", ["text", "json"])
-def test_vertex_index_out_of_range(bad, foreign, form):
+def test_vertex_index_out_of_range(bad, foreign, form, capsys):
     n = len(foreign.skin_vertices)
     if form == "text":
         points = _points_file(bad["tmp"] / "points.txt", foreign, f"9.4 {n}", 5)
@@ -422,25 +436,25 @@ def test_vertex_index_out_of_range(bad, foreign, form):
         points.write_text(f'{{\n "2.2": 10,\n "3.5": ["left_eye", 0],\n "2.1": {n + 7}\n}}\n')
         fp = "2.1"
     out = bad["tmp"] / "face.xml"
-    line = assert_clean_error(run("fat", bad["glb"], "--points", points, "-o", out),
+    line = assert_clean_error(run_here(capsys, "fat", bad["glb"], "--points", points, "-o", out),
                               str(points), output=out)
     assert fp in line and "skin" in line
     assert f"{points}:{5 if form == 'text' else 4}" in line
 
 
-def test_feature_point_on_a_mesh_the_face_lacks(bad, foreign):
+def test_feature_point_on_a_mesh_the_face_lacks(bad, foreign, capsys):
     points = _points_file(bad["tmp"] / "points.txt", foreign, "6.1 tongue 3", 2)
     out = bad["tmp"] / "face.xml"
-    line = assert_clean_error(run("fat", bad["glb"], "--points", points, "-o", out),
+    line = assert_clean_error(run_here(capsys, "fat", bad["glb"], "--points", points, "-o", out),
                               str(points), output=out)
     assert f"{points}:2" in line and "tongue" in line
 
 
-def test_malformed_json(bad):
+def test_malformed_json(bad, capsys):
     points = bad["tmp"] / "points.json"
     points.write_text('{\n "2.1": 10,\n "2.2": 11,\n}\n')
     out = bad["tmp"] / "face.xml"
-    line = assert_clean_error(run("fat", bad["glb"], "--points", points, "-o", out),
+    line = assert_clean_error(run_here(capsys, "fat", bad["glb"], "--points", points, "-o", out),
                               str(points), output=out)
     assert f"{points}:" in line
 
@@ -457,26 +471,28 @@ def test_missing_mesh_file(bad):
     ("garbage.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 99\n" + b"\xff" * 50),
     ("garbage.obj", b"this is not\na mesh at all\n"),
 ])
-def test_unreadable_mesh_file(bad, name, content):
+def test_unreadable_mesh_file(bad, name, content, capsys):
     path = bad["tmp"] / name
     path.write_bytes(content)
     out = bad["tmp"] / "face.xml"
     meshes = {".glb": [path], ".ply": [bad["obj"], path],  # a bad eye beside a good skin
               ".obj": [path, bad["left_ply"], bad["right_ply"]]}[path.suffix]
-    assert_clean_error(run("fat", *meshes, "--points", bad["points_json"], "-o", out),
+    assert_clean_error(run_here(capsys, "fat", *meshes, "--points", bad["points_json"], "-o", out),
                        str(path), output=out)
 
 
-def test_pose_rejects_an_unknown_fap(face_path, tmp_path):
+def test_pose_rejects_an_unknown_fap(face_path, tmp_path, capsys):
     out = tmp_path / "pose.obj"
-    line = assert_clean_error(run("pose", face_path, "--fap", "99=1", "-o", out), output=out)
+    line = assert_clean_error(run_here(capsys, "pose", face_path, "--fap", "99=1", "-o", out),
+                              output=out)
     assert "99" in line
 
 
-def test_pose_rejects_a_frame_past_the_end(face_path, tmp_path):
+def test_pose_rejects_a_frame_past_the_end(face_path, tmp_path, capsys):
     anim = tmp_path / "anim.fap"
     write_fap(FapSequence.zeros(3, active=(3,)), anim)
     out = tmp_path / "pose.obj"
-    line = assert_clean_error(run("pose", face_path, anim, "--frame", "1000", "-o", out),
+    line = assert_clean_error(run_here(capsys, "pose", face_path, anim, "--frame", "1000",
+                                       "-o", out),
                               str(anim), output=out)
     assert "1000" in line
