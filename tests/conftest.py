@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -46,3 +48,15 @@ def all_faps_sequence(n: int = 201, seed: int = 7, gap: bool = True):
     ex = np.stack([(t // 30) % 7, 63 - t % 64, (t // 45) % 7, t % 64, 0 * t, 0 * t], axis=1)
     return FapSequence(np.where(mask, values, 0.0), mask, 25.0, "all", visemes=vis,
                        expressions=ex)
+
+
+
+@pytest.fixture(scope="session")
+def demo_run(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
+    """``facecast demo`` with its defaults, run once as a command: its output folder and the
+    finished process (exit code, what it printed), for the tests that only read them."""
+    out = tmp_path_factory.mktemp("demo") / "demo"
+    result = subprocess.run([sys.executable, "-m", "facecast", "demo", "--out", str(out)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    return out, result

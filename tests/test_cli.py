@@ -11,11 +11,24 @@ import pytest
 import facecast
 from facecast.cli import build_parser, main
 from facecast.codec.fap_text import read_fap
+from tests.faces import animated_default_face
 
 
 def run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "facecast", *args], capture_output=True,
                           text=True, timeout=300)
+
+
+def run_here(capsys, *args: str) -> subprocess.CompletedProcess:
+    """The command run by ``main`` in this process, reported as ``run`` reports a child (exit
+    code, what it printed); for checks where a separate process is not the point."""
+    capsys.readouterr()
+    try:
+        code = main(list(args))
+    except SystemExit as exc:  # argparse's usage errors
+        code = exc.code
+    said = capsys.readouterr()
+    return subprocess.CompletedProcess(["facecast", *args], code, said.out, said.err)
 
 
 def test_version_and_help_list_every_subcommand():
@@ -72,14 +85,14 @@ def test_missing_file_and_bad_arguments():
     assert result.returncode == 2
 
 
-def test_demo_writes_the_face_and_the_animation(tmp_path):
-    out = tmp_path / "demo"
-    result = run("demo", "--out", str(out))
+def test_demo_writes_the_face_and_the_animation(demo_run, tmp_path):
+    out, result = demo_run
     assert result.returncode == 0, result.stderr
     assert (out / "face.xml").is_file() and (out / "demo.fap").is_file()
     for name in ("demo", "demo-scalable"):
         assert (out / f"{name}.fba").is_file() and (out / f"{name}.gbsd.xml").is_file()
-        decoded = run("decode", str(out / f"{name}.fba"), "-o", str(out / f"{name}.back.fap"))
+        decoded = run("decode", str(out / f"{name}.fba"), "-o",
+                      str(tmp_path / f"{name}.back.fap"))
         assert decoded.returncode == 0, decoded.stderr
     assert str(out / "face.xml") in result.stdout and str(out / "demo.fap") in result.stdout
     anim = read_fap(out / "demo.fap")
@@ -134,17 +147,18 @@ def test_decode_and_info_on_the_shared_bitstreams(tmp_path):
     assert not (tmp_path / "cut.fap").exists()
 
 
-def test_encode_plain_and_scalable_with_gbsd(tmp_path, xface_files):
+def test_encode_plain_and_scalable_with_gbsd(tmp_path, xface_files, capsys):
     source = next(p for p in xface_files if p.name == "joy.fap")
     for extra in ([], ["--scalable", "--segment-frames", "54"]):
         out, desc = tmp_path / "joy.fba", tmp_path / "joy.gbsd.xml"
-        result = run("encode", str(source), "-o", str(out), "--gbsd", str(desc), *extra)
+        result = run_here(capsys, "encode", str(source), "-o", str(out), "--gbsd", str(desc),
+                          *extra)
         assert result.returncode == 0, result.stderr
         assert "kbit/s" in result.stdout and desc.read_bytes().startswith(b"<?xml")
-        described = run("info", str(desc))
+        described = run_here(capsys, "info", str(desc))
         assert described.returncode == 0 and "MPEG-21 DIA gBSD" in described.stdout
         back = tmp_path / "back.fap"
-        assert run("decode", str(out), "-o", str(back)).returncode == 0
+        assert run_here(capsys, "decode", str(out), "-o", str(back)).returncode == 0
         original, decoded = read_fap(source), read_fap(back)
         assert decoded.n_frames == original.n_frames
         assert (decoded.mask == original.mask).all()
@@ -152,25 +166,27 @@ def test_encode_plain_and_scalable_with_gbsd(tmp_path, xface_files):
     from facecast.codec.fba.dct import max_error
 
     out, back = tmp_path / "joy-dct.fba", tmp_path / "joy-dct.fap"
-    result = run("encode", str(source), "-o", str(out), "--coding", "dct", "--quant", "2")
+    result = run_here(capsys, "encode", str(source), "-o", str(out), "--coding", "dct",
+                      "--quant", "2")
     assert result.returncode == 0, result.stderr
-    assert run("decode", str(out), "-o", str(back)).returncode == 0
+    assert run_here(capsys, "decode", str(out), "-o", str(back)).returncode == 0
     original, decoded = read_fap(source), read_fap(back)
     assert decoded.n_frames == original.n_frames and (decoded.mask == original.mask).all()
     err = abs(decoded.values - original.values).max(axis=0, where=original.mask, initial=0)
     assert (err <= max_error(2)).all()
     scal = tmp_path / "joy-dct-scalable.fba"
-    result = run("encode", str(source), "-o", str(scal), "--coding", "dct", "--scalable",
-                 "--quant", "2", "--gbsd", str(tmp_path / "joy-dct-scalable.gbsd.xml"))
+    result = run_here(capsys, "encode", str(source), "-o", str(scal), "--coding", "dct",
+                      "--scalable", "--quant", "2", "--gbsd",
+                      str(tmp_path / "joy-dct-scalable.gbsd.xml"))
     assert result.returncode == 0, result.stderr
-    assert "DCT" in run("info", str(scal)).stdout
-    assert run("decode", str(scal), "-o", str(back)).returncode == 0
+    assert "DCT" in run_here(capsys, "info", str(scal)).stdout
+    assert run_here(capsys, "decode", str(scal), "-o", str(back)).returncode == 0
     decoded = read_fap(back)
     assert (decoded.mask == original.mask).all()
     err = abs(decoded.values - original.values).max(axis=0, where=original.mask, initial=0)
     assert (err <= max_error(2)).all()
     for bad, message in ((["--quant", "40"], "1..31"), (["--quant", "0"], "1..31")):
-        result = run("encode", str(source), "-o", str(tmp_path / "x.fba"), *bad)
+        result = run_here(capsys, "encode", str(source), "-o", str(tmp_path / "x.fba"), *bad)
         assert result.returncode == 2 and message in result.stderr
         assert not (tmp_path / "x.fba").exists()
 
@@ -235,7 +251,7 @@ def test_adapt_by_overrides_alone_needs_no_context(tmp_path, capsys):
     assert not never.exists()
 
 
-def test_library_errors_are_worded_by_the_command(tmp_path, capsys, monkeypatch):
+def test_library_errors_are_worded_by_the_command(tmp_path, capsys, monkeypatch, demo_run):
     """Library errors name no flag; the command that passed the value names its own."""
     from facecast.codec.fap_text import write_fap
     from facecast.model.fap_sequence import FapSequence
@@ -254,9 +270,7 @@ def test_library_errors_are_worded_by_the_command(tmp_path, capsys, monkeypatch)
     import facecast.player.window as window
 
     monkeypatch.setattr(window, "display_available", lambda: True)
-    face = tmp_path / "face.xml"
-    assert main(["demo", "--out", str(tmp_path / "d"), "--triangles", "1000"]) == 0
-    face = tmp_path / "d" / "face.xml"
+    face = demo_run[0] / "face.xml"
     capsys.readouterr()
     assert main(["play", str(anim), "--face", str(face), "--fps", "1e9"]) == 2
     assert "facecast: error: --fps 1e+09: play at 0.01 to 1000" in capsys.readouterr().err
@@ -361,12 +375,11 @@ def test_adapt_takes_fps_full_and_half_as_its_help_offers(tmp_path, capsys):
     assert not never.exists()
 
 
-def test_the_demo_decision_table_shows_the_regions_the_animation_moves(tmp_path, capsys):
+def test_the_demo_decision_table_shows_the_regions_the_animation_moves(demo_run):
     from facecast.mpeg4.loa import ADAPTABLE, REGIONS, region_faps
 
-    out = tmp_path / "d"
-    assert main(["demo", "--out", str(out), "--triangles", "1000"]) == 0
-    lines = capsys.readouterr().out.splitlines()
+    out, result = demo_run
+    lines = result.stdout.splitlines()
     anim = read_fap(out / "demo.fap")
     moved = [REGIONS[r] for r in ADAPTABLE if anim.mask[:, region_faps(r)].any()]
     empty = [REGIONS[r] for r in ADAPTABLE if REGIONS[r] not in moved]
@@ -379,13 +392,11 @@ def test_the_demo_decision_table_shows_the_regions_the_animation_moves(tmp_path,
 
 
 def test_pose_says_which_frame_and_suggests_fap_names(tmp_path, capsys):
-    from facecast.animation.fat import build_fat
     from facecast.codec.face_xml import write_face
     from facecast.codec.fap_text import write_fap
-    from facecast.model.default_face import default_face
     from facecast.model.fap_sequence import FapSequence
 
-    face, _ = build_fat(default_face(triangles=1000))
+    face, _ = animated_default_face(1000)
     face_path, anim, out = tmp_path / "face.xml", tmp_path / "a.fap", tmp_path / "p.obj"
     write_face(face, face_path)
     write_fap(FapSequence.zeros(7, fps=25, active=[3]), anim)
@@ -555,7 +566,7 @@ def test_adapt_explain_json_is_the_decision(tmp_path):
     assert text.stdout.splitlines()[:len(facts["explanation"])] == facts["explanation"]
 
 
-def test_options_a_review_found_unchecked_are_one_line_errors(tmp_path):
+def test_options_a_review_found_unchecked_are_one_line_errors(tmp_path, capsys):
     """--segment-frames below 1 for a plain gBSD, --intra with --scalable, an animation with
     no frame, '-' for outputs only files can take, the demo's --triangles: one line, exit 2,
     nothing written; a frame rate the plain layout cannot hold is a warning."""
@@ -576,18 +587,18 @@ def test_options_a_review_found_unchecked_are_one_line_errors(tmp_path):
             (["demo", "--out", str(tmp_path / "d"), "--triangles", "1"],
              "--triangles 1: the default face is made with 500 to"),
     ):
-        result = run(*args)
+        result = run_here(capsys, *args)
         assert result.returncode == 2, (args, result.stderr)
         lines = [x for x in result.stderr.splitlines() if not x.startswith("facecast: warning")]
         assert len(lines) == 1 and words in lines[0], (args, result.stderr)
         assert not out.exists() and not (tmp_path / "d").exists()
     stream, gbsd = tmp_path / "s.fba", tmp_path / "s.gbsd.xml"
-    assert run("encode", str(anim), "-o", str(stream), "--scalable", "--gbsd",
-               str(gbsd)).returncode == 0
-    result = run("adapt", str(stream), "--gbsd", str(gbsd), "--loa", "low", "-o", "-")
+    assert run_here(capsys, "encode", str(anim), "-o", str(stream), "--scalable", "--gbsd",
+                    str(gbsd)).returncode == 0
+    result = run_here(capsys, "adapt", str(stream), "--gbsd", str(gbsd), "--loa", "low", "-o", "-")
     assert result.returncode == 2 and "-o -: this command writes files only" in result.stderr
     assert not (Path.cwd() / "-").exists()
     fast = tmp_path / "fast.fap"
     write_fap(FapSequence.zeros(3, fps=300, active=(3,)), fast)
-    result = run("encode", str(fast), "-o", str(tmp_path / "fast.fba"))
+    result = run_here(capsys, "encode", str(fast), "-o", str(tmp_path / "fast.fba"))
     assert result.returncode == 0 and "300 is written as 255.938" in result.stderr

@@ -25,11 +25,8 @@ REGISTRY = FormatRegistry(CODEC_FORMATS + ADAPTATION_FORMATS)
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("formats") / "demo"
-    subprocess.run([sys.executable, "-m", "facecast", "demo", "--out", str(out),
-                    "--triangles", "1000"], check=True, capture_output=True, cwd=REPO)
-    return out
+def demo(demo_run) -> Path:
+    return demo_run[0]
 
 
 def test_real_fap_files_of_other_toolkits_are_fap():
