@@ -25,6 +25,7 @@ from facecast.model.face_model import (
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4 import FAPS, fap
 from facecast.mpeg4.interpolation import LEFT_RIGHT_PAIRS
+from tests.faces import animated_default_face
 from tests.foreign_face import build_foreign_face
 from tests.meshcheck import mirror_pairs
 
@@ -37,7 +38,7 @@ UPPER_LIDS = {19: (("3.1", "3.13"), ("4.1", "4.3", "4.5")),
 
 @pytest.fixture(scope="module")
 def face() -> FaceModel:
-    animated, report = build_fat(default_face(triangles=10_000))
+    animated, report = animated_default_face(10_000)
     assert not report.skipped, report.skipped
     return animated
 
@@ -493,11 +494,10 @@ def test_fap1_and_fap2_tables_are_driven_by_the_blend_and_intensity(face):
     assert np.allclose(offset[:, 0], [63e-4, 30e-4, 0.0])  # joy's intensity, either slot
 
 
-def test_a_fine_mesh_does_not_tear_when_the_jaw_opens():
+def test_a_fine_mesh_does_not_tear_when_the_jaw_opens(fine):
     """At 100k triangles the jaw's region used to end in a one-edge jump from the lip corners
     across the cheeks, which folded 210 skin triangles over; its weights are now smoothed over
     a share of the mouth width, whatever the resolution."""
-    fine, _ = build_fat(default_face(triangles=100_000))
     d = Deformer(fine)
     skin = fine.meshes["skin"]
     f = skin.faces
