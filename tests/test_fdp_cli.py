@@ -11,15 +11,14 @@ import pytest
 from facecast.cli import main
 from facecast.codec.face_xml import read_face
 from facecast.codec.fdp import decode_fdp, encode_fdp, fdp_gbsd, fdp_outline, write_fdp
+from tests.faces import animated_default_face
 from tests.test_fdp_stream import handmade, same_face
 
 
 @pytest.fixture(scope="module")
 def fdp_file(tmp_path_factory):
-    from facecast.animation.fat import build_fat
-    from facecast.model.default_face import default_face
 
-    face, _ = build_fat(default_face(2000))
+    face, _ = animated_default_face(2000)
     scalable = handmade(face, (0.15, 0.4, 1.0))
     folder = tmp_path_factory.mktemp("fdp")
     data, units = write_fdp(scalable)

@@ -25,7 +25,6 @@ pytest.importorskip("aiohttp")
 
 from facecast.adaptation.context import PROFILES  # noqa: E402
 from facecast.animation.engine import Deformer  # noqa: E402
-from facecast.animation.fat import build_fat  # noqa: E402
 from facecast.cli import main  # noqa: E402
 from facecast.codec.fba import decode_fba  # noqa: E402
 from facecast.codec.fdp.reader import decode_fdp  # noqa: E402
@@ -34,6 +33,7 @@ from facecast.model.demo_animation import demo_animation  # noqa: E402
 from facecast.player.render3d import DEFAULT_BACKGROUND, Renderer  # noqa: E402
 from facecast.web.app import make_app  # noqa: E402
 from facecast.web.browser import Chromium, find_chromium  # noqa: E402
+from tests.faces import animated_default_face
 
 CHROMIUM = find_chromium()
 needs_chromium = pytest.mark.skipif(
@@ -74,7 +74,7 @@ def root(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def player_face():
-    return build_fat(default_face(500))[0]
+    return animated_default_face(500)[0]
 
 
 @pytest.fixture(scope="module")

@@ -10,6 +10,7 @@ import sys
 
 import pytest
 
+from tests.faces import animated_default_face
 from tests.xvfb import virtual_display
 
 SCRIPT = r"""
@@ -92,25 +93,21 @@ def test_no_display_is_a_clear_error(monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     if sys.platform.startswith("linux"):
         assert not display_available()
-        from facecast.animation.fat import build_fat
-        from facecast.model.default_face import default_face
         from facecast.model.fap_sequence import FapSequence
         from facecast.player.window import WindowPlayer
 
-        face, _ = build_fat(default_face(triangles=1000))
+        face, _ = animated_default_face(1000)
         player = WindowPlayer(face, FapSequence.zeros(5, fps=25, active=[3]), 64, 48)
         with pytest.raises(FacecastError, match="facecast render"):
             player.open()
 
 
 def test_play_shows_three_quarter_right_and_no_pygame_banner(display, tmp_path):
-    from facecast.animation.fat import build_fat
     from facecast.codec.face_xml import write_face
     from facecast.codec.fap_text import write_fap
-    from facecast.model.default_face import default_face
     from facecast.model.fap_sequence import FapSequence
 
-    face, _ = build_fat(default_face(triangles=1000))
+    face, _ = animated_default_face(1000)
     write_face(face, tmp_path / "face.xml")
     write_fap(FapSequence.zeros(10, fps=25, active=[3]), tmp_path / "a.fap")
     env = dict(os.environ, DISPLAY=display, SDL_VIDEODRIVER="x11", SDL_AUDIODRIVER="dummy")
@@ -125,14 +122,12 @@ def test_play_shows_three_quarter_right_and_no_pygame_banner(display, tmp_path):
 
 
 def test_the_v_key_steps_through_every_view_the_renderer_has():
-    from facecast.animation.fat import build_fat
     from facecast.errors import OptionError
-    from facecast.model.default_face import default_face
     from facecast.model.fap_sequence import FapSequence
     from facecast.player.camera import VIEWS
     from facecast.player.window import WindowPlayer
 
-    face, _ = build_fat(default_face(triangles=1000))
+    face, _ = animated_default_face(1000)
     seq = FapSequence.zeros(3, fps=25, active=[3])
     player = WindowPlayer(face, seq, 64, 48, view="three-quarter-right")
     right = player.frame_image()
