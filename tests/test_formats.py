@@ -128,7 +128,22 @@ def _cli(*args: str, stdin: bytes | None = None) -> subprocess.CompletedProcess:
                           input=stdin, cwd=REPO, timeout=300)
 
 
-def test_every_command_names_a_wrong_file_for_what_it_is(demo, tmp_path):
+def _here(capsys, *args: str) -> subprocess.CompletedProcess:
+    """The command run by ``main`` in this process, reported as ``_cli`` reports a child (exit
+    code, the bytes it printed); for checks where a separate process is not the point."""
+    from facecast.cli import main
+
+    capsys.readouterr()
+    try:
+        code = main(list(args))
+    except SystemExit as exc:  # argparse's usage errors and --help
+        code = exc.code
+    said = capsys.readouterr()
+    return subprocess.CompletedProcess(["facecast", *args], code, said.out.encode(),
+                                       said.err.encode())
+
+
+def test_every_command_names_a_wrong_file_for_what_it_is(demo, tmp_path, capsys):
     """The examples of issue 11 point 7: one line naming the real kind, exit 2, no output."""
     never = tmp_path / "never"
     cases = [
@@ -145,7 +160,7 @@ def test_every_command_names_a_wrong_file_for_what_it_is(demo, tmp_path):
          "(FDP) (.xml) (did you mean render --mode 2d?)"),
     ]
     for args, message in cases:
-        result = _cli(*args)
+        result = _here(capsys, *args)
         err = result.stderr.decode()
         assert result.returncode == 2, (args, err)
         lines = err.strip().splitlines()
@@ -154,7 +169,7 @@ def test_every_command_names_a_wrong_file_for_what_it_is(demo, tmp_path):
     assert not list(tmp_path.iterdir()), "a refused input wrote nothing"
 
 
-def test_info_describes_every_file_facecast_writes(demo, tmp_path):
+def test_info_describes_every_file_facecast_writes(demo, tmp_path, capsys):
     """info takes several files: one block each, in order, separated by a blank line."""
     import trimesh
 
@@ -163,7 +178,7 @@ def test_info_describes_every_file_facecast_writes(demo, tmp_path):
     schemas = REPO / "facecast" / "schemas"
     files = [demo / "face-2d.xml", demo / "demo-scalable.aqos.xml", schemas / "ued" / "pda.xml",
              schemas / "ucd" / "default.xml", skin, demo / "face.xml", demo / "demo.gbsd.xml"]
-    result = _cli("info", *map(str, files))
+    result = _here(capsys, "info", *map(str, files))
     assert result.returncode == 0, result.stderr
     blocks = result.stdout.decode().split("\n\n")
     assert [b.splitlines()[0] for b in blocks] == [f"file:      {f}" for f in files]
@@ -174,12 +189,12 @@ def test_info_describes_every_file_facecast_writes(demo, tmp_path):
     assert "80 triangles" in blocks[4]  # an icosphere of one subdivision: 42 and 80
 
 
-def test_info_goes_on_after_a_file_it_cannot_describe(demo, tmp_path):
+def test_info_goes_on_after_a_file_it_cannot_describe(demo, tmp_path, capsys):
     junk = tmp_path / "notes.txt"
     junk.write_text("hello")
     files = [demo / "demo.fap", tmp_path / "absent.fba", demo / "demo.webm", junk,
              demo / "demo.fba"]
-    result = _cli("info", *map(str, files))
+    result = _here(capsys, "info", *map(str, files))
     assert result.returncode == 2
     errors = result.stderr.decode().splitlines()
     assert len(errors) == 3
@@ -190,7 +205,7 @@ def test_info_goes_on_after_a_file_it_cannot_describe(demo, tmp_path):
     assert [b.splitlines()[0] for b in blocks] == [f"file:      {demo / 'demo.fap'}",
                                                    f"file:      {demo / 'demo.fba'}"]
     # as JSON: one object per file and line, the failures too
-    result = _cli("info", "--json", *map(str, files))
+    result = _here(capsys, "info", "--json", *map(str, files))
     objects = [json.loads(line) for line in result.stdout.decode().splitlines()]
     assert result.returncode == 2 and [o["file"] for o in objects] == list(map(str, files))
     assert [("error" in o) for o in objects] == [False, True, True, True, False]
@@ -229,16 +244,17 @@ def test_info_json_and_text_say_the_same(demo):
     assert face["feature_points"] == 84 and face["missing_feature_points"] == []
 
 
-def test_info_shows_what_encode_gbsd_does_to_a_stream(demo, tmp_path):
+def test_info_shows_what_encode_gbsd_does_to_a_stream(demo, tmp_path, capsys):
     """Issue 11 point 14: quantiser, intra period, plane start codes and segments in info;
     a plane start code is the byte-aligned 0x000001BB of ISO/IEC 14496-2."""
     source = demo / "demo.fap"
     plain, marked = tmp_path / "plain.fba", tmp_path / "marked.fba"
-    assert _cli("encode", str(source), "-o", str(plain), "--quant", "3",
-                "--intra", "10").returncode == 0
-    assert _cli("encode", str(source), "-o", str(marked), "--quant", "3", "--intra", "10",
-                "--gbsd", str(tmp_path / "marked.gbsd.xml")).returncode == 0
-    described = _cli("info", "--json", str(plain), str(marked)).stdout.decode().splitlines()
+    assert _here(capsys, "encode", str(source), "-o", str(plain), "--quant", "3",
+                 "--intra", "10").returncode == 0
+    assert _here(capsys, "encode", str(source), "-o", str(marked), "--quant", "3", "--intra",
+                 "10", "--gbsd", str(tmp_path / "marked.gbsd.xml")).returncode == 0
+    described = _here(capsys, "info", "--json", str(plain),
+                      str(marked)).stdout.decode().splitlines()
     p, m = map(json.loads, described)
     frames = p["frames"]
     assert frames == 125
@@ -248,17 +264,18 @@ def test_info_shows_what_encode_gbsd_does_to_a_stream(demo, tmp_path):
         assert facts["plane_start_codes"] == path.read_bytes().count(b"\x00\x00\x01\xbb")
     assert m["plane_start_codes"] == frames and p["plane_start_codes"] < frames
     assert m["size"] > p["size"]
-    text = _cli("info", str(marked)).stdout.decode()
+    text = _here(capsys, "info", str(marked)).stdout.decode()
     assert "quantiser: fap_quant 3" in text and "intra:     every 10 frames" in text
     assert f"planes:    {frames} plane start codes (one before every frame" in text
     # the scalable layout: segments of --segment-frames frames
     scalable = tmp_path / "scalable.fba"
-    assert _cli("encode", str(source), "-o", str(scalable), "--scalable", "--segment-frames",
-                "50").returncode == 0
-    facts = json.loads(_cli("info", "--json", str(scalable)).stdout)
+    assert _here(capsys, "encode", str(source), "-o", str(scalable), "--scalable",
+                 "--segment-frames", "50").returncode == 0
+    facts = json.loads(_here(capsys, "info", "--json", str(scalable)).stdout)
     assert (facts["segment_frames"], facts["segments"]) == (50, 3)
-    assert "segments:  3 of at most 50 frames" in _cli("info", str(scalable)).stdout.decode()
-    help_text = _cli("encode", "--help").stdout.decode()
+    assert "segments:  3 of at most 50 frames" in _here(capsys, "info",
+                                                        str(scalable)).stdout.decode()
+    help_text = _here(capsys, "encode", "--help").stdout.decode()
     assert "plane start code" in help_text and "+37 %" in help_text
 
 
