@@ -38,6 +38,7 @@ from facecast.model.face_model import (
     Mesh,
 )
 from facecast.model.scalable_face import MeshLevels, ScalableFace
+from tests.faces import animated_default_face
 
 
 def handmade(face: FaceModel, fractions=(0.2, 0.5, 1.0), seed: int = 0) -> ScalableFace:
@@ -120,10 +121,8 @@ def same_face(a: FaceModel, b: FaceModel) -> None:
 
 @pytest.fixture(scope="module")
 def scalable():
-    from facecast.animation.fat import build_fat
-    from facecast.model.default_face import default_face
 
-    face, _ = build_fat(default_face(2000))
+    face, _ = animated_default_face(2000)
     return handmade(face, (0.15, 0.4, 1.0))
 
 

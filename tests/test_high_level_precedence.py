@@ -8,15 +8,14 @@ import numpy as np
 import pytest
 
 from facecast.animation.engine import Deformer
-from facecast.animation.fat import build_fat
 from facecast.animation.high_level import default_expressions, default_visemes
-from facecast.model.default_face import default_face
 from facecast.model.fap_sequence import FapSequence
+from tests.faces import animated_default_face
 
 
 @pytest.fixture(scope="module")
 def deformer() -> Deformer:
-    face, _ = build_fat(default_face(triangles=1000))
+    face, _ = animated_default_face(1000)
     return Deformer(face)
 
 

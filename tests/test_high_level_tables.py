@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from facecast.animation.engine import Deformer
-from facecast.animation.fat import build_fat
 from facecast.animation.high_level import (
     default_expressions,
     default_visemes,
@@ -19,20 +18,20 @@ from facecast.animation.high_level import (
     viseme_derivations,
     viseme_targets,
 )
-from facecast.model.default_face import default_face
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.visemes import EXPRESSION_SELECT_MAX, VISEME_SELECT_MAX
 from facecast.synthesis.expressions import EmotionEvent, expression_track
 from facecast.synthesis.phonemes import TimedPhoneme
 from facecast.synthesis.speech import speech_track
 from facecast.synthesis.visemes import phoneme_table
+from tests.faces import animated_default_face
 
 FPS = 25.0
 
 
 @pytest.fixture(scope="module")
 def deformer() -> Deformer:
-    face, _ = build_fat(default_face(triangles=1000))
+    face, _ = animated_default_face(1000)
     return Deformer(face)
 
 
@@ -90,7 +89,7 @@ def test_fap2_alone_shows_the_face_expression_track_writes(deformer, number):
 
 
 def test_the_face_build_fat_makes_carries_the_one_table():
-    face, _ = build_fat(default_face(triangles=1000))
+    face, _ = animated_default_face(1000)
     for defs, table in ((face.visemes, viseme_targets()), (face.expressions,
                                                            expression_targets())):
         assert set(defs) == set(range(1, len(table)))

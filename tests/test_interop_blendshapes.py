@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from facecast.animation.engine import Deformer
-from facecast.animation.fat import build_fat
 from facecast.cli import main
 from facecast.interop.arkit import (
     ARKIT_NAMES,
@@ -28,8 +27,8 @@ from facecast.interop.arkit import (
 from facecast.interop.livelink import LIVELINK_HEADER, format_livelink, parse_livelink
 from facecast.interop.mediapipe import parse_mediapipe
 from facecast.interop.openface import parse_openface
-from facecast.model.default_face import default_face
 from facecast.model.fap_sequence import FapSequence
+from tests.faces import animated_default_face
 
 # Live Link Face CSV header, as capture-synthesis.md section 8 gives it from a real export
 # (alexdjulin/LiveLinkFace-CSV-Retarget-For-Motionbuilder, JimWest/PyLiveLinkFace): ARKit's
@@ -106,7 +105,7 @@ def test_the_table_has_a_derivation_per_shape_and_fap_values_in_range():
 
 @pytest.fixture(scope="module")
 def engine():
-    face, _ = build_fat(default_face(triangles=4000))
+    face, _ = animated_default_face(4000)
     return face, Deformer(face)
 
 

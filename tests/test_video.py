@@ -19,6 +19,7 @@ import pytest
 from facecast.cli import main
 from facecast.errors import FacecastError, OptionError
 from facecast.player.video import CODECS, write_png_frames, write_video
+from tests.faces import animated_default_face
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 FPS = 12.5
@@ -130,14 +131,12 @@ def test_writer_refuses_bad_settings_and_leaves_nothing(tmp_path):
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory):
     """A small face with its tables and a 5-frame jaw animation, as files."""
-    from facecast.animation.fat import build_fat
     from facecast.codec.face_xml import write_face
     from facecast.codec.fap_text import write_fap
-    from facecast.model.default_face import default_face
     from facecast.model.fap_sequence import FapSequence
 
     folder = tmp_path_factory.mktemp("inputs")
-    face, _ = build_fat(default_face(1_000))
+    face, _ = animated_default_face(1_000)
     write_face(face, folder / "face.xml")
     seq = FapSequence.zeros(5, fps=10.0, active=(3,))
     seq.values[:, 2] = np.linspace(0, 400, 5)

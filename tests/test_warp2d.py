@@ -21,11 +21,9 @@ import pytest
 from lxml import etree
 
 from facecast.animation.engine import Deformer
-from facecast.animation.fat import build_fat
 from facecast.cli.face2d import register as add_face2d_parser
 from facecast.cli.render import run as cmd_render_2d
 from facecast.errors import FacecastError, FaceDefinitionError
-from facecast.model.default_face import default_face
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.fapu import AU_RADIANS
 from facecast.player.face2d import (
@@ -41,6 +39,7 @@ from facecast.player.face2d import (
 )
 from facecast.player.render3d import Renderer
 from facecast.player.warp2d import Warp2DPlayer, render_animation
+from tests.faces import animated_default_face
 
 W, H = 320, 240
 #: The feature points of the mouth and eyelid FAPs compared between 2D and 3D.
@@ -68,7 +67,7 @@ def _values(setting: dict[int, float]) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def face3d():
-    face, _ = build_fat(default_face())
+    face, _ = animated_default_face()
     return face
 
 
