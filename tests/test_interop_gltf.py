@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 from facecast.animation.engine import Deformer
-from facecast.animation.fat import build_fat
 from facecast.errors import FacecastError
 from facecast.interop.gltf import export_gltf
 from facecast.model.default_face import default_face
@@ -30,6 +29,7 @@ from facecast.model.face_model import (
 )
 from facecast.model.fap_sequence import FapSequence
 from tests.conftest import all_faps_sequence
+from tests.faces import animated_default_face
 
 #: Where the Khronos glTF validator (npm package gltf-validator) may be: FACECAST_GLTF_VALIDATOR
 #: names its package folder, or `npm install --prefix /opt/gltfv gltf-validator` put it there.
@@ -149,7 +149,7 @@ def engine_positions(face: FaceModel, seq: FapSequence, frames: list[int]) -> di
 # ------------------------------------------------------------------ fixtures
 @pytest.fixture(scope="module")
 def face() -> FaceModel:
-    return build_fat(default_face(5_000))[0]
+    return animated_default_face(5_000)[0]
 
 
 @pytest.fixture(scope="module")

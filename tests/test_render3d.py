@@ -19,6 +19,7 @@ from facecast.player.camera import Camera, frontal, three_quarter
 from facecast.player.raster import rasterize, shade, vertex_normals
 from facecast.player.render3d import Renderer, mesh_is_closed_outward, render_animation
 from facecast.player.video import frame_name, write_png_frames, write_video
+from tests.faces import animated_default_face
 
 GREEN = (0, 255, 0)  # a background no face colour takes
 INNER_LIP = ("2.5", "2.7", "2.2", "2.6", "2.4", "2.8", "2.3", "2.9")  # around the contour
@@ -549,7 +550,7 @@ def test_render_command(tmp_path):
     from facecast.codec.fap_text import write_fap
     from facecast.model.fap_sequence import FapSequence
 
-    face, _ = build_fat(default_face(1_000))
+    face, _ = animated_default_face(1_000)
     write_face(face, tmp_path / "face.xml")
     seq = FapSequence.zeros(5, fps=10.0, active=(3,))
     seq.values[:, 2] = np.linspace(0, 400, 5)

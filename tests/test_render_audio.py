@@ -10,6 +10,7 @@ import pytest
 from facecast.cli import main
 from facecast.errors import FacecastError
 from facecast.player.video import probe_audio, probe_video, write_video
+from tests.faces import animated_default_face
 
 
 def write_wav(path, seconds: float, rate: int = 16000, channels: int = 1) -> None:
@@ -53,14 +54,12 @@ def test_a_file_without_sound_stops_the_writer_and_leaves_nothing(tmp_path):
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory):
     """A small face with its tables, a 10-frame jaw animation at 10 fps and a 1 s clip."""
-    from facecast.animation.fat import build_fat
     from facecast.codec.face_xml import write_face
     from facecast.codec.fap_text import write_fap
-    from facecast.model.default_face import default_face
     from facecast.model.fap_sequence import FapSequence
 
     folder = tmp_path_factory.mktemp("inputs")
-    face, _ = build_fat(default_face(1_000))
+    face, _ = animated_default_face(1_000)
     write_face(face, folder / "face.xml")
     seq = FapSequence.zeros(10, fps=10.0, active=(3,))
     seq.values[:, 2] = np.linspace(0, 400, 10)

@@ -21,6 +21,7 @@ from facecast.synthesis.expressions import (
     expression_track,
     parse_emotions,
 )
+from tests.faces import animated_default_face
 
 #: FAP 2 numbers (mpeg4-fba.md section 4).
 JOY, SADNESS, ANGER, FEAR, DISGUST, SURPRISE = 1, 2, 3, 4, 5, 6
@@ -169,10 +170,8 @@ def looks():
     """Feature point displacements (metres; x toward the face's left, y up) of each
     expression at full intensity on the built-in face."""
     from facecast.animation.engine import Deformer
-    from facecast.animation.fat import build_fat
-    from facecast.model.default_face import default_face
 
-    face, _ = build_fat(default_face(triangles=4000))
+    face, _ = animated_default_face(4000)
     deformer = Deformer(face)
     rest = deformer.deform(np.zeros(68))
 

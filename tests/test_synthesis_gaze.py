@@ -18,6 +18,7 @@ from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import QUANT_STEPS
 from facecast.synthesis.gaze import gaze_track
 from facecast.synthesis.saccades import HEAD_TURN_DEG, saccade_schedule
+from tests.faces import animated_default_face
 
 #: 1 degree in angle units (1e-5 rad), and the chapter's video rate (its intervals are frames
 #: of it).
@@ -249,10 +250,8 @@ def test_large_gaze_shifts_come_with_blinks():
 @pytest.fixture(scope="module")
 def face_and_deformer():
     from facecast.animation.engine import Deformer
-    from facecast.animation.fat import build_fat
-    from facecast.model.default_face import default_face
 
-    face, _ = build_fat(default_face())
+    face, _ = animated_default_face()
     return face, Deformer(face)
 
 

@@ -21,10 +21,9 @@ import numpy as np
 import pytest
 
 from facecast.animation.engine import Deformer
-from facecast.animation.fat import build_fat
-from facecast.model.default_face import default_face
 from facecast.synthesis.phonemes import TimedPhoneme
 from facecast.synthesis.speech import METHODS, speech_track
+from tests.faces import animated_default_face
 
 ARPABET = set("AA AE AH AO AW AY EH ER EY IH IY OW OY UH UW B CH D DH F G HH JH K L M N NG "
               "P R S SH T TH V W Y Z ZH".split())
@@ -72,7 +71,7 @@ def test_sentences_hold_every_phoneme():
 
 @pytest.fixture(scope="module")
 def mouth():
-    face, _ = build_fat(default_face(triangles=1000))
+    face, _ = animated_default_face(1000)
     deformer = Deformer(face)
     idx = {fp: deformer.slices[b.mesh].start + b.vertex for fp, b in face.feature_points.items()}
     teeth = face.meshes["upper_teeth"].vertices

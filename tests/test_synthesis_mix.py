@@ -16,6 +16,7 @@ from facecast.mpeg4.faps import I_RANGES
 from facecast.synthesis.expressions import expression_track, parse_emotions
 from facecast.synthesis.mixing import mix, ownership
 from facecast.synthesis.regions import fap_blend, fap_region, region, region_names
+from tests.faces import animated_default_face
 
 #: The FAPs of the lips' opening and closure and of the jaw (the issue: speech owns them).
 JAW_AND_MIDLIPS = (3, 4, 5, 8, 9, 10, 11, 14, 15, 16, 17, 18, 51, 52, 55, 56, 57, 58)
@@ -177,10 +178,8 @@ def test_a_smile_while_talking_keeps_the_lips_closed_on_the_face(tracks):
     """Speech at rest (a p/b/m closure is the neutral mouth) mixed with full joy: the lips
     stay closed (joy alone opens them) while the corners rise."""
     from facecast.animation.engine import Deformer
-    from facecast.animation.fat import build_fat
-    from facecast.model.default_face import default_face
 
-    face, _ = build_fat(default_face(triangles=4000))
+    face, _ = animated_default_face(4000)
     deformer = Deformer(face)
     closed = FapSequence.zeros(5, active=[f for f in range(3, 69)
                                           if fap_region(f) in ("mouth", "jaw")])

@@ -25,6 +25,7 @@ from facecast.errors import FacecastError
 from facecast.mpeg4.faps import QUANT_STEPS
 from facecast.xml_safety import schema_errors
 from tests.conftest import REPO, SHARED, shared_path
+from tests.faces import animated_default_face
 from tests.test_fdp_stream import handmade, with_positions
 
 VECTOR_DIR = SHARED / "data" / "fba"
@@ -48,10 +49,8 @@ def round_trip(data: bytes, kind: str) -> bytes:
 
 @pytest.fixture(scope="module")
 def scalable():
-    from facecast.animation.fat import build_fat
-    from facecast.model.default_face import default_face
 
-    face, _ = build_fat(default_face(500))
+    face, _ = animated_default_face(500)
     return handmade(face, (0.2, 0.5, 1.0))
 
 
