@@ -13,20 +13,19 @@ import numpy as np
 import pytest
 
 from facecast.animation.engine import Deformer
-from facecast.animation.fat import build_fat
 from facecast.cli.svg import register as add_svg_parser
 from facecast.codec.face_xml import write_face
 from facecast.codec.fap_text import write_fap
 from facecast.errors import FacecastError
 from facecast.geometry.simplify import budget, simplify_face
-from facecast.model.default_face import default_face
 from facecast.model.demo_animation import demo_animation
 from facecast.player.svg import animated_svg
+from tests.faces import animated_default_face
 
 
 @pytest.fixture(scope="module")
 def full():
-    return build_fat(default_face(10_000))[0]
+    return animated_default_face(10_000)[0]
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +115,7 @@ def test_svg_command_triangles_reaches_the_demo_size(full, tmp_path, capsys):
     printed = capsys.readouterr().out
     n = int(re.search(r"(\d+) triangles \(with", printed).group(1))
     assert 950 <= n <= 1100, printed
-    demo = animated_svg(build_fat(default_face(500))[0], anim, (480, 360), raw=False)
+    demo = animated_svg(animated_default_face(500)[0], anim, (480, 360), raw=False)
     ratio = out.stat().st_size / demo.optimised_bytes
     assert 1 / 1.6 < ratio < 1.6, ratio
     args = parser.parse_args(["svg", str(anim_path), "--face", str(face_path), "-o", str(out),
