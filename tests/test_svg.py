@@ -22,13 +22,11 @@ import pytest
 from lxml import etree
 
 from facecast.animation.engine import Deformer
-from facecast.animation.fat import build_fat
 from facecast.cli.svg import register as add_svg_parser
 from facecast.cli.svg import run as cmd_svg
 from facecast.codec.face_xml import write_face
 from facecast.codec.fap_text import write_fap
 from facecast.errors import FacecastError, OutputError
-from facecast.model.default_face import default_face
 from facecast.model.demo_animation import demo_animation
 from facecast.player import raster
 from facecast.player.camera import Camera
@@ -44,6 +42,7 @@ from facecast.player.svg import (
     raw_svg,
 )
 from facecast.player.svg_extract import SOCKETS, extract
+from tests.faces import animated_default_face
 
 SVG = "{http://www.w3.org/2000/svg}"
 SIZE = (320, 400)
@@ -141,7 +140,7 @@ def mad(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
 # fixtures
 @pytest.fixture(scope="module")
 def face():
-    return build_fat(default_face(500))[0]
+    return animated_default_face(500)[0]
 
 
 @pytest.fixture(scope="module")
@@ -249,7 +248,7 @@ def test_no_seams_on_the_full_resolution_face(tmp_path):
     the lips do not grow over the teeth), none above 26 %; thresholds 0.5 %, 0.25 % of the
     face and 50 %. Without
     them (seams=False, the test can fail) 12.5 % on average and up to 75 %: the grid."""
-    face = build_fat(default_face(10_000))[0]
+    face = animated_default_face(10_000)[0]
     seq = demo_animation(5.0, 4.0)
     size = (480, 360)
     ext = extract(face, seq, size)
