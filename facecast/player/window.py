@@ -6,13 +6,21 @@ frame shown follows the wall clock (frames are skipped when drawing is slower th
 animation). Keys: space pause/play, right/left one frame (shift: ten), Home/End first/last,
 L loop on/off, V the next view (frontal, three-quarter, three-quarter-right), Esc or Q quit.
 The frame counter, time, fps and state are drawn in the corner.
+
+A live item plays through ``LiveFeed`` (segments read in a background thread into a bounded
+queue) and ``WindowPlayer.run_live``: the window draws the decoded frames at the stream's
+rate as they arrive, holds the last one while none comes, and closes when the item ends.
 """
 
 from __future__ import annotations
 
 import os
+import queue
 import sys
+import threading
 import time
+from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -205,6 +213,56 @@ class WindowPlayer:
             elif event.type == pygame.KEYDOWN and event.key in names:
                 self.handle(names[event.key], bool(event.mod & pygame.KMOD_SHIFT))
 
+    # ------------------------------------------------------------------ live
+    def live_step(self, feed: LiveFeed, seconds: float) -> np.ndarray | None:
+        """Let ``seconds`` pass on a live item: take the frames due from the feed, draw the
+        newest (the last one again while none comes); None once the item ended and its
+        frames are all shown."""
+        feed.pull(self.deformer)
+        if self.state.playing and feed.fps:
+            feed.clock += max(0.0, float(seconds)) * feed.fps
+        due = None
+        while feed.clock >= 1.0 and feed.frames:
+            due = feed.frames.popleft()
+            feed.clock -= 1.0
+        if not feed.frames:
+            feed.clock = min(feed.clock, 1.0)
+        if due is not None:
+            feed.shown, feed.current = feed.shown + 1, due
+        elif feed.ended and not feed.frames:
+            return None
+        index, values = feed.current if feed.current is not None else (None, self._values[0])
+        state = "paused" if not self.state.playing else (
+            "waiting" if due is None and feed.current is not None else "live")
+        text = (f"live frame {'-' if index is None else index}  {feed.fps or self.fps:g} fps  "
+                f"segment {feed.segments}  {state}  {self.state.view}")
+        return self.draw_values(values, text)
+
+    def run_live(self, feed: LiveFeed, max_seconds: float | None = None) -> None:
+        """Open the window and play a live feed until it ends, quit or ``max_seconds``."""
+        pygame = load_pygame()
+
+        self.open("facecast live")
+        feed.start()
+        try:
+            last = start = time.perf_counter()
+            while not self.state.quit:
+                self.poll()
+                now = time.perf_counter()
+                if self.live_step(feed, now - last) is None:
+                    break
+                last = now
+                if max_seconds is not None and now - start >= max_seconds:
+                    break
+                tick = 1.0 / (feed.fps or self.fps)
+                spare = tick - (time.perf_counter() - now)
+                if spare > 0:
+                    time.sleep(spare)
+        finally:
+            feed.stop()
+            pygame.display.quit()
+        feed.raise_error()
+
     def run(self, max_seconds: float | None = None) -> None:
         """Open the window and play until quit (or ``max_seconds`` of wall-clock time)."""
         pygame = load_pygame()
@@ -225,3 +283,85 @@ class WindowPlayer:
                     time.sleep(spare)
         finally:
             pygame.display.quit()
+
+
+_END = object()
+
+
+class LiveFeed:
+    """Segments of a live item (FapSequences, e.g. decoded as they arrive) read in a
+    background thread into a bounded queue of ``max_segments``; the window takes their
+    frames as engine input, in order."""
+
+    def __init__(self, segments: Iterable[FapSequence], max_segments: int = 32) -> None:
+        self._segments = segments
+        self._queue: queue.Queue = queue.Queue(maxsize=max(1, int(max_segments)))
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._error: BaseException | None = None
+        self.frames: deque[tuple[int, np.ndarray]] = deque()
+        self.fps: float | None = None
+        self.clock = 1.0  # frames due: the first frame is drawn as soon as it comes
+        self.segments = 0
+        self.shown = 0
+        self.ended = False
+        self.current: tuple[int, np.ndarray] | None = None
+        self._next_index = 0
+
+    def start(self) -> None:
+        """Start reading the segments in a background thread."""
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._read, name="facecast-live-feed",
+                                            daemon=True)
+            self._thread.start()
+
+    def _put(self, item) -> bool:
+        while not self._stop.is_set():
+            try:
+                self._queue.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def _read(self) -> None:
+        try:
+            for seq in self._segments:
+                if not self._put(seq):
+                    return
+        except BaseException as exc:  # noqa: BLE001 - handed to the window's thread
+            self._put(exc)
+            return
+        self._put(_END)
+
+    def pull(self, deformer: Deformer) -> None:
+        """Move the segments that arrived into ``frames`` (engine input per frame)."""
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            if item is _END:
+                self.ended = True
+                return
+            if isinstance(item, BaseException):
+                self._error, self.ended = item, True
+                return
+            self.segments += 1
+            self.fps = float(item.fps)
+            values = deformer.effective_values(item)
+            first = int(item.frame_numbers[0]) if len(item.frame_numbers) else self._next_index
+            for k, row in enumerate(values):
+                self.frames.append((first + k, row))
+            self._next_index = first + len(values)
+
+    def stop(self) -> None:
+        """Stop reading (the background thread ends at its next segment)."""
+        self._stop.set()
+
+    def raise_error(self) -> None:
+        """Raise what went wrong reading the segments, if anything did."""
+        if self._error is not None:
+            if isinstance(self._error, FacecastError):
+                raise self._error
+            raise FacecastError(f"the live item stopped: {self._error}") from self._error

@@ -11,6 +11,10 @@ routes (every error JSON ``{"error": message}``, as the server words them):
                                      what the decision chose (JSON, views.decision_json)
     ``GET /items/{name}/gltf?profile=P...``  the adapted item as a .glb (model/gltf-binary)
     ``GET /items/{name}/svg?profile=P...``   the adapted item as an animated SVG
+    ``GET /player/rig``              the player face's glTF rig (.glb, no animation) that
+                                     the page drives with a live item's frames
+    ``GET /player/live/{name}?profile=P``   WebSocket: a live item as the page plays it
+                                     (see docs/live-players.md and facecast.web.live_rig)
 
 ``profile=`` may also be spelt ``context=`` (the server's word); loa= and fps= are the
 server's overrides. Each item is adapted by the server's own path (server.adapted_item: its
@@ -23,7 +27,9 @@ anew. The glTF and SVG answers carry the server's ``X-Facecast-Decision`` header
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import hashlib
+import json
 import os
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
@@ -32,6 +38,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from facecast.adaptation import server
+from facecast.errors import FacecastError
 from facecast.extras import require
 from facecast.web import static, views
 
@@ -39,8 +46,12 @@ if TYPE_CHECKING:
     from aiohttp import web
 
     from facecast.model.face_model import FaceModel
+    from facecast.web.live_rig import LiveRig
 
-__all__ = ["make_app", "profiles_json", "serve"]
+__all__ = ["LIVE_PROFILE", "make_app", "profiles_json", "serve"]
+
+#: The profile a live page (and ``play --live``) plays for when none is given: a 3D one.
+LIVE_PROFILE = "pc"
 
 _QUERY_KEYS = ("profile", "context", "loa", "fps")
 _MAX_QUERY_VALUE = 256
@@ -65,6 +76,15 @@ class _Player:
         self.pool: ThreadPoolExecutor | None = None
         self.made: OrderedDict[tuple, object] = OrderedDict()
         self.in_flight: dict[tuple, asyncio.Future] = {}
+        self.rig: LiveRig | None = None
+
+    def live_rig(self) -> LiveRig:
+        """The player face's rig for live items, built once (in a worker thread)."""
+        if self.rig is None:
+            from facecast.web.live_rig import LiveRig
+
+            self.rig = LiveRig(self.player_face(), views.PLAYER_SIZE)
+        return self.rig
 
     def player_face(self) -> FaceModel:
         if self.face is None:  # built once, in a worker thread
@@ -212,6 +232,145 @@ def _file(path: str) -> web.Response:
                                  "Cache-Control": "no-cache"})
 
 
+# ---------------------------------------------------------------------------- live items
+async def _in_pool(player: _Player, fn, *args):
+    if player.pool is None:
+        raise RuntimeError("the player is not started")
+    return await asyncio.get_running_loop().run_in_executor(player.pool, fn, *args)
+
+
+async def _rig(request: web.Request) -> web.Response:
+    web = require("aiohttp.web")
+
+    player: _Player = request.app[_key()]
+    rig = await _in_pool(player, player.live_rig)
+    return web.Response(body=rig.glb, content_type="model/gltf-binary",
+                        headers={"Cache-Control": "no-cache",
+                                 "X-Content-Type-Options": "nosniff"})
+
+
+def _live_profile(request: web.Request) -> str:
+    """The profile a live page asks for (profile= or context=; pc when none)."""
+    from facecast.adaptation.context import PROFILES
+
+    unknown = set(request.query) - {"profile", "context"}
+    if unknown:
+        raise server.HTTPProblem(400, f"unknown query parameter {sorted(unknown)[0][:40]!r}:"
+                                 " use profile")
+    given = request.query.getall("profile", []) + request.query.getall("context", [])
+    if len(given) > 1:
+        raise server.HTTPProblem(400, "give profile= once")
+    profile = given[0] if given else LIVE_PROFILE
+    if profile not in PROFILES:
+        raise server.HTTPProblem(400, f"unknown device profile {profile[:64]!r}: the known "
+                                 f"profiles are {', '.join(PROFILES)}")
+    return profile
+
+
+def _live_frames(player: _Player, kind: str, data: bytes, name: str) -> tuple[dict, bytes]:
+    """A segment's frames as the page plays them: the rig's node values or SVG triangles."""
+    from facecast.codec.fba import decode_fba
+    from facecast.web.live_rig import svg_frames
+
+    seq = decode_fba(data, name + ".fba")
+    rig = player.live_rig()
+    if kind == "svg":
+        body, counts = svg_frames(rig, seq)
+        return {"triangles": counts}, body
+    values = rig.frames(seq)
+    return {"width": int(values.shape[1])}, values.astype("<f4").tobytes()
+
+
+def _hello(player: _Player, name: str, profile: str) -> dict:
+    """What the page needs before the first segment: what it plays and how."""
+    rig = player.live_rig()
+    context = _profile_context(profile)
+    return {"type": "player", "item": name, "profile": profile,
+            "player": views.player_kind(context), "rendering": sorted(context.rendering),
+            "display": list(context.display) if context.display else None,
+            "rig": "/player/rig", "channels": rig.channels(), "width": rig.width,
+            "camera": views.camera_json(rig.face),
+            "face": {"source": "player", "vertices": int(rig.face.n_vertices),
+                     "triangles": int(rig.face.n_faces)}}
+
+
+async def _pump(ws, app, player: _Player, name: str, profile: str) -> None:
+    """Forward a live item's segments for one profile until it ends (then close)."""
+    from facecast.adaptation import live
+
+    hello = await _in_pool(player, _hello, player, name, profile)
+    await ws.send_json(hello)
+    kind, last = hello["player"], None
+    async for seg in live.subscribe(app, name, profile):
+        if seg.decision != last:
+            last = seg.decision
+            await ws.send_json({"type": "decision", "decision": seg.decision,
+                                "from_segment": seg.index, "profile": profile,
+                                "player": kind})
+        head, body = await _in_pool(player, _live_frames, player, kind, seg.data, name)
+        await ws.send_json({"type": "segment", "index": seg.index,
+                            "first_frame": seg.first_frame, "frames": seg.frames,
+                            "fps": seg.fps, **head})
+        await ws.send_bytes(body)
+    await ws.send_json({"type": "end"})
+    await ws.close()
+
+
+async def _live(request: web.Request) -> web.StreamResponse:
+    web = require("aiohttp.web")
+
+    from facecast.adaptation import live
+    from facecast.adaptation.context import PROFILES
+
+    name = request.match_info["name"]
+    profile = _live_profile(request)
+    if name not in live.live_items(request.app):
+        raise server.HTTPProblem(404, f"no live item called {name[:64]!r}")
+    player: _Player = request.app[_key()]
+    ws = web.WebSocketResponse(heartbeat=30.0, max_msg_size=64 * 1024)
+    await ws.prepare(request)
+
+    def start(profile: str) -> asyncio.Task:
+        task = asyncio.ensure_future(_pump(ws, request.app, player, name, profile))
+        task.add_done_callback(lambda t: t.cancelled() or t.exception() is None
+                               or asyncio.ensure_future(_fail(ws, t.exception())))
+        return task
+
+    task = start(profile)
+    try:
+        async for msg in ws:
+            if msg.type != web.WSMsgType.TEXT:
+                continue
+            try:
+                wanted = json.loads(msg.data).get("context")
+            except (ValueError, AttributeError):
+                wanted = None
+            if wanted not in PROFILES:
+                await ws.send_json({"type": "error", "error": "send {\"context\": PROFILE}"
+                                    f" with one of {', '.join(PROFILES)}"})
+                continue
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+            task = start(wanted)
+    finally:
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await task
+    return ws
+
+
+async def _fail(ws, exc: BaseException) -> None:
+    """Tell the page why its live item stopped, and close."""
+    message = str(exc) if isinstance(exc, FacecastError | server.HTTPProblem) \
+        else "internal server error"
+    if isinstance(exc, server.HTTPProblem):
+        message = exc.message
+    with contextlib.suppress(Exception):
+        await ws.send_json({"type": "error", "error": message})
+        await ws.close()
+
+
 def profiles_json() -> list[dict]:
     """The shipped device profiles as the page lists them."""
     from facecast.adaptation.context import PROFILES
@@ -251,6 +410,8 @@ def make_app(root: Path, *, face: FaceModel | None = None, max_body: int = 256 *
     app.router.add_get("/items/{name}/decision", _decision)
     app.router.add_get("/items/{name}/gltf", _gltf)
     app.router.add_get("/items/{name}/svg", _svg)
+    app.router.add_get("/player/rig", _rig)
+    app.router.add_get("/player/live/{name}", _live)
     return app
 
 

@@ -3,10 +3,20 @@
 // item: its glTF with three.js (AnimationMixer), or its animated SVG for SVG terminals.
 // Everything comes from this server; nothing is fetched from elsewhere.
 //
+// A live item (listed by GET /items with live: true) plays from the WebSocket
+// /player/live/NAME?profile=P: the server decodes each adapted segment and sends per frame
+// the node values of the player face's glTF rig (/player/rig: morph weights, rotations,
+// translations, scales), or for an SVG profile the triangles to draw; the page shows them at
+// the stream's rate, holds the last frame when none comes, and stops at the item's end.
+// Picking another profile sends {"context": P}: the server decides again from the next
+// segment and the page shows the new decision.
+//
 // window.facecastPlayer (for tests and tools): state, ready() (a promise of the current
 // load), pick(item, profile), seek(seconds) (a promise, resolved once that time is drawn),
 // pause(), play(); state.time is the time shown in the clip, in seconds. URL parameters
-// item=, profile= pick; t=SECONDS pauses at that time.
+// item=, profile= pick; t=SECONDS pauses at that time; live=NAME picks a live item. For a
+// live item, state.live is its name, state.frame the source frame shown, state.shown how
+// many frames were drawn, state.segments how many arrived, state.status 'live' or 'ended'.
 
 import * as THREE from 'three';
 import { GLTFLoader } from '/player/static/three/loaders/GLTFLoader.js';
@@ -18,7 +28,11 @@ const params = new URLSearchParams(location.search);
 const state = {
   status: 'starting', error: null, item: null, profile: null, decision: null,
   player: null, time: 0, playing: true, clips: 0, meshes: 0, loads: 0,
+  live: null, frame: null, shown: 0, segments: 0, decisions: 0,
 };
+const liveItems = new Set();
+let live = null; // the live item playing: its socket, frames waiting, rig nodes
+let rig = null; // the player face's rig (loaded once): its scene and nodes by glTF index
 
 let renderer = null;
 let scene = null;
@@ -147,7 +161,9 @@ function frame() {
   const now = performance.now();
   const dt = (now - last) / 1000;
   last = now;
-  if (mixer && scene) {
+  if (live) {
+    liveTick(dt);
+  } else if (mixer && scene) {
     if (state.playing) mixer.update(dt);
     renderer.render(scene, camera);
     state.time = clipLength > 0 ? mixer.time % clipLength : mixer.time;
@@ -169,6 +185,8 @@ async function load(item, profile) {
   state.profile = profile;
   mixer = null;
   svg = null;
+  if (liveItems.has(item)) return liveLoad(item, profile, mine);
+  stopLive();
   setStatus(`adapting ${item} for ${profile}…`);
   try {
     const base = `/items/${encodeURIComponent(item)}`;
@@ -202,8 +220,259 @@ async function load(item, profile) {
 function pick(item, profile) {
   if (item !== undefined) $('item').value = item;
   if (profile !== undefined) $('profile').value = profile;
-  current = load($('item').value, $('profile').value);
+  const name = $('item').value;
+  if (live && live.item === name && live.open) {
+    current = liveContext($('profile').value);
+  } else {
+    current = load(name, $('profile').value);
+  }
   return current;
+}
+
+// ------------------------------------------------------------------------------ live items
+function stopLive() {
+  if (!live) return;
+  live.open = false;
+  live.ws.close();
+  live = null;
+}
+
+function liveDecision(m) {
+  const table = $('chosen');
+  table.replaceChildren();
+  const chosen = m.decision || {};
+  row(table, 'live item', `${state.live} (from segment ${m.from_segment})`);
+  row(table, 'plays as', m.player === 'svg' ? 'SVG, frame by frame' : 'glTF rig (three.js)');
+  for (const [key, value] of Object.entries(chosen)) {
+    if (key !== 'fps') row(table, key in { mesh_level: 1, triangles: 1 } ? key : `LoA ${key}`,
+      value);
+  }
+  if ('fps' in chosen) row(table, 'frame rate', `${chosen.fps} fps`);
+  if (live && live.face) row(table, 'face', `${live.face.triangles} triangles (the player's)`);
+}
+
+async function loadRig(url) {
+  if (rig) return rig;
+  const response = await answer(await fetch(url), url);
+  const gltf = await new GLTFLoader().parseAsync(await response.arrayBuffer(), '');
+  const nodes = new Map();
+  let meshes = 0;
+  gltf.scene.traverse((node) => {
+    const found = gltf.parser.associations.get(node);
+    if (found && found.nodes !== undefined) nodes.set(found.nodes, node);
+    if (node.isMesh) meshes += 1;
+  });
+  rig = { scene: gltf.scene, nodes, meshes };
+  return rig;
+}
+
+function svgView(camera) {
+  const ns = 'http://www.w3.org/2000/svg';
+  const root = document.createElementNS(ns, 'svg');
+  root.setAttribute('width', camera.width);
+  root.setAttribute('height', camera.height);
+  root.setAttribute('viewBox', `0 0 ${camera.width} ${camera.height}`);
+  const bg = document.createElementNS(ns, 'rect');
+  bg.setAttribute('width', camera.width);
+  bg.setAttribute('height', camera.height);
+  bg.setAttribute('fill', `rgb(${camera.background.join(',')})`);
+  root.appendChild(bg);
+  const group = document.createElementNS(ns, 'g');
+  group.setAttribute('stroke-width', '0.5');
+  group.setAttribute('stroke-linejoin', 'round');
+  root.appendChild(group);
+  view.replaceChildren(root);
+  return { ns, group, paths: [] };
+}
+
+async function liveHello(m) {
+  live.kind = m.player;
+  live.channels = m.channels;
+  live.width = m.width;
+  live.face = m.face;
+  live.last = null;
+  live.queue = [];
+  state.player = m.player;
+  state.profile = m.profile;
+  if (m.player === 'svg') {
+    scene = null;
+    live.svg = svgView(m.camera);
+  } else {
+    live.svg = null;
+    glView(m);
+    const r = await loadRig(m.rig);
+    scene.add(r.scene);
+    state.meshes = r.meshes;
+  }
+  state.status = 'live';
+  setStatus(`${state.live} for ${m.profile}: live`);
+}
+
+function liveSegment(head, data) {
+  state.segments += 1;
+  live.fps = head.fps;
+  if (live.kind === 'svg') {
+    let at = 0;
+    head.triangles.forEach((n, k) => {
+      live.queue.push({ index: head.first_frame + k, svg: new DataView(data, at, n * 28), n });
+      at += n * 28;
+    });
+  } else {
+    const values = new Float32Array(data);
+    const w = head.width;
+    for (let k = 0; k < head.frames; k += 1) {
+      live.queue.push({ index: head.first_frame + k, values: values.subarray(k * w, k * w + w) });
+    }
+  }
+}
+
+function drawRig(values) {
+  let at = 0;
+  for (const c of live.channels) {
+    const node = rig.nodes.get(c.node);
+    if (node) {
+      if (c.path === 'weights') {
+        const w = node.morphTargetInfluences;
+        for (let i = 0; i < c.size; i += 1) w[i] = values[at + i];
+      } else if (c.path === 'rotation') {
+        node.quaternion.set(values[at], values[at + 1], values[at + 2], values[at + 3]);
+      } else if (c.path === 'translation') {
+        node.position.set(values[at], values[at + 1], values[at + 2]);
+      } else if (c.path === 'scale') {
+        node.scale.set(values[at], values[at + 1], values[at + 2]);
+      }
+    }
+    at += c.size;
+  }
+}
+
+function drawSvg(f) {
+  const { ns, group, paths } = live.svg;
+  const d = f.svg;
+  for (let i = 0; i < f.n; i += 1) {
+    let p = paths[i];
+    if (!p) {
+      p = document.createElementNS(ns, 'path');
+      group.appendChild(p);
+      paths.push(p);
+    }
+    const o = i * 28;
+    const xy = [];
+    for (let j = 0; j < 6; j += 1) xy.push(d.getFloat32(o + 4 * j, true).toFixed(1));
+    p.setAttribute('d', `M${xy[0]} ${xy[1]}L${xy[2]} ${xy[3]}L${xy[4]} ${xy[5]}Z`);
+    const colour = `rgb(${d.getUint8(o + 24)},${d.getUint8(o + 25)},${d.getUint8(o + 26)})`;
+    p.setAttribute('fill', colour);
+    p.setAttribute('stroke', colour);
+    p.removeAttribute('display');
+  }
+  for (let i = f.n; i < paths.length; i += 1) paths[i].setAttribute('display', 'none');
+}
+
+function liveTick(dt) {
+  // the stream's rate; a backlog over two seconds is dropped to its newest second
+  if (state.playing) live.clock += dt * (live.fps || 25);
+  const most = 2 * (live.fps || 25);
+  if (live.queue.length > most) live.queue.splice(0, live.queue.length - most / 2);
+  let next = null;
+  while (live.clock >= 1 && live.queue.length) {
+    next = live.queue.shift();
+    live.clock -= 1;
+  }
+  if (!live.queue.length) live.clock = Math.min(live.clock, 1);
+  if (next) {
+    if (live.kind === 'svg') drawSvg(next); else drawRig(next.values);
+    live.last = next;
+    state.frame = next.index;
+    state.shown += 1;
+    state.time = next.index / (live.fps || 25);
+  }
+  if (live.kind !== 'svg' && scene && rig) renderer.render(scene, camera);
+}
+
+function liveMessage(ev, resolve) {
+  if (!live || ev.target !== live.ws) return Promise.resolve();
+  if (typeof ev.data !== 'string') {
+    const head = live.head;
+    live.head = null;
+    if (head && live.kind) liveSegment(head, ev.data);
+    return Promise.resolve();
+  }
+  const m = JSON.parse(ev.data);
+  if (m.type === 'player') return liveHello(m).then(() => resolve(state));
+  if (m.type === 'decision') {
+    state.decision = m;
+    state.decisions += 1;
+    liveDecision(m);
+  } else if (m.type === 'segment') {
+    live.head = m;
+  } else if (m.type === 'end') {
+    state.status = 'ended';
+    setStatus(`${state.live}: the live item ended`);
+    resolve(state);
+  } else if (m.type === 'error') {
+    state.status = 'error';
+    state.error = m.error;
+    setStatus(m.error, true);
+    resolve(state);
+  }
+  return Promise.resolve();
+}
+
+function liveLoad(item, profile, mine) {
+  stopLive();
+  state.live = item;
+  state.frame = null;
+  state.shown = 0;
+  state.segments = 0;
+  state.decisions = 0;
+  setStatus(`joining the live item ${item} for ${profile}…`);
+  const scheme = location.protocol === 'https:' ? 'wss' : 'ws';
+  const ws = new WebSocket(`${scheme}://${location.host}/player/live/`
+    + `${encodeURIComponent(item)}?${query(profile)}`);
+  ws.binaryType = 'arraybuffer';
+  live = { item, ws, open: true, queue: [], clock: 0, chain: Promise.resolve(), head: null };
+  const mine_live = live;
+  return new Promise((resolve) => {
+    ws.onmessage = (ev) => {
+      mine_live.chain = mine_live.chain.then(() => liveMessage(ev, resolve)).catch((err) => {
+        state.status = 'error';
+        state.error = String(err.message || err);
+        setStatus(state.error, true);
+        resolve(state);
+      });
+    };
+    ws.onclose = () => {
+      mine_live.chain = mine_live.chain.then(() => {
+        mine_live.open = false;
+        if (live === mine_live && state.status === 'live') {
+          state.status = 'ended';
+          setStatus(`${item}: the connection closed`);
+        }
+        resolve(state);
+      });
+    };
+    ws.onerror = () => {
+      if (mine !== token) return;
+      state.status = 'error';
+      state.error = `cannot join the live item ${item}`;
+      setStatus(state.error, true);
+      resolve(state);
+    };
+  });
+}
+
+function liveContext(profile) {
+  const before = state.decisions;
+  live.ws.send(JSON.stringify({ context: profile }));
+  state.profile = profile;
+  setStatus(`${state.live}: asking for ${profile}…`);
+  return new Promise((resolve) => {
+    const wait = () => {
+      if (state.decisions > before || !live || !live.open) resolve(state);
+      else setTimeout(wait, 20);
+    };
+    wait();
+  });
 }
 
 function pause() {
@@ -241,8 +510,10 @@ async function start() {
   try {
     const [items, profiles] = await Promise.all([getJSON('/items'),
       getJSON('/player/profiles')]);
+    for (const i of items) if (i.live) liveItems.add(i.name);
     fill($('item'), items.filter((i) => !i.error).map((i) => [i.name,
-      i.kind === 'didl' ? `${i.name} (Digital Item)` : i.name]), params.get('item'));
+      i.live ? `${i.name} (live)` : i.kind === 'didl' ? `${i.name} (Digital Item)` : i.name]),
+    params.get('live') || params.get('item'));
     fill($('profile'), profiles.map((p) => [p.name, `${p.name} (${p.player})`]),
       params.get('profile'));
     if (!items.length) {
