@@ -473,3 +473,18 @@ def test_the_window_shows_the_live_frames_holds_the_last_and_ends(display):
     assert out["same_picture"] and out["differs_from_neutral"] > 300
     assert out["held"] == [7, True]
     assert out["ended"] == [True, True, 2]
+
+
+def test_play_live_refuses_what_it_cannot_play(tmp_path, capsys, monkeypatch):
+    from facecast.cli import main
+
+    monkeypatch.setenv("DISPLAY", ":0")
+    face = tmp_path / "face.xml"
+    cases = [(["play", "a.fap", "--context", "pc", "--face", str(face)], "--live"),
+             (["play", "a.fap", "--live", "--face", str(face)], "URL"),
+             (["play", "http://127.0.0.1:9/live/x", "--live", "--context", "toaster",
+               "--face", str(face)], "toaster")]
+    for args, words in cases:
+        assert main(args) == 2, args
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
