@@ -48,10 +48,13 @@ if TYPE_CHECKING:
     from facecast.model.face_model import FaceModel
     from facecast.web.live_rig import LiveRig
 
-__all__ = ["LIVE_PROFILE", "make_app", "profiles_json", "serve"]
+__all__ = ["LIVE_PROFILE", "LIVE_SEGMENTS_KEPT", "make_app", "profiles_json", "serve"]
 
-#: The profile a live page (and ``play --live``) plays for when none is given: a 3D one.
+#: The profile a live page plays for when none is given: a 3D one.
 LIVE_PROFILE = "pc"
+#: Live segments' page frames kept (per kind, by the segment's bytes): the pages whose
+#: decisions give the same segment share its decoding.
+LIVE_SEGMENTS_KEPT = 64
 
 _QUERY_KEYS = ("profile", "context", "loa", "fps")
 _MAX_QUERY_VALUE = 256
@@ -75,6 +78,7 @@ class _Player:
         self.workers = workers
         self.pool: ThreadPoolExecutor | None = None
         self.made: OrderedDict[tuple, object] = OrderedDict()
+        self.live_made: OrderedDict[tuple, object] = OrderedDict()
         self.in_flight: dict[tuple, asyncio.Future] = {}
         self.rig: LiveRig | None = None
 
@@ -91,11 +95,13 @@ class _Player:
             self.face = views.default_player_face()
         return self.face
 
-    async def make(self, key: tuple, fn, *args):
-        """fn(*args) in a worker thread, made once per key and kept in the LRU."""
-        found = self.made.get(key)
+    async def make(self, key: tuple, fn, *args, live: bool = False):
+        """fn(*args) in a worker thread, made once per key and kept in the LRU (``live``:
+        in the small LRU of live segments, which every page with that segment shares)."""
+        made = self.live_made if live else self.made
+        found = made.get(key)
         if found is not None:
-            self.made.move_to_end(key)
+            made.move_to_end(key)
             return found
         fut = self.in_flight.get(key)
         if fut is None:
@@ -103,16 +109,17 @@ class _Player:
                 raise RuntimeError("the player is not started")
             fut = asyncio.get_running_loop().run_in_executor(self.pool, fn, *args)
             self.in_flight[key] = fut
-            fut.add_done_callback(lambda f, key=key: self._done(key, f))
+            fut.add_done_callback(lambda f, key=key: self._done(key, f, made, live))
         return await asyncio.shield(fut)
 
-    def _done(self, key: tuple, fut: asyncio.Future) -> None:
+    def _done(self, key: tuple, fut: asyncio.Future, made: OrderedDict, live: bool) -> None:
         self.in_flight.pop(key, None)
-        if fut.cancelled() or fut.exception() is not None or self.cache_items <= 0:
+        size = LIVE_SEGMENTS_KEPT if live else self.cache_items
+        if fut.cancelled() or fut.exception() is not None or size <= 0:
             return
-        self.made[key] = fut.result()
-        while len(self.made) > self.cache_items:
-            self.made.popitem(last=False)
+        made[key] = fut.result()
+        while len(made) > size:
+            made.popitem(last=False)
 
 
 @cache
@@ -307,7 +314,9 @@ async def _pump(ws, app, player: _Player, name: str, profile: str) -> None:
             await ws.send_json({"type": "decision", "decision": seg.decision,
                                 "from_segment": seg.index, "profile": profile,
                                 "player": kind})
-        head, body = await _in_pool(player, _live_frames, player, kind, seg.data, name)
+        digest = hashlib.sha256(seg.data).hexdigest()
+        head, body = await player.make(("live", kind, digest), _live_frames, player, kind,
+                                       seg.data, name, live=True)
         await ws.send_json({"type": "segment", "index": seg.index,
                             "first_frame": seg.first_frame, "frames": seg.frames,
                             "fps": seg.fps, **head})

@@ -510,10 +510,12 @@ async function start() {
   try {
     const [items, profiles] = await Promise.all([getJSON('/items'),
       getJSON('/player/profiles')]);
+    const wanted = params.get('live');
+    if (wanted && !items.some((i) => i.name === wanted)) items.push({ name: wanted, live: true });
     for (const i of items) if (i.live) liveItems.add(i.name);
     fill($('item'), items.filter((i) => !i.error).map((i) => [i.name,
       i.live ? `${i.name} (live)` : i.kind === 'didl' ? `${i.name} (Digital Item)` : i.name]),
-    params.get('live') || params.get('item'));
+    wanted || params.get('item'));
     fill($('profile'), profiles.map((p) => [p.name, `${p.name} (${p.player})`]),
       params.get('profile'));
     if (!items.length) {
