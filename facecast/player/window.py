@@ -217,11 +217,15 @@ class WindowPlayer:
     def live_step(self, feed: LiveFeed, seconds: float) -> np.ndarray | None:
         """Let ``seconds`` pass on a live item: take the frames due from the feed, draw the
         newest (the last one again while none comes); None once the item ended and its
-        frames are all shown."""
+        frames are all shown. Frames more than two seconds behind are dropped."""
         feed.pull(self.deformer)
         if self.state.playing and feed.fps:
             feed.clock += max(0.0, float(seconds)) * feed.fps
         due = None
+        most = int(2 * (feed.fps or self.fps))  # a backlog over 2 s is cut to its newest 1 s
+        if len(feed.frames) > most:
+            for _ in range(len(feed.frames) - most // 2):
+                feed.frames.popleft()
         while feed.clock >= 1.0 and feed.frames:
             due = feed.frames.popleft()
             feed.clock -= 1.0
