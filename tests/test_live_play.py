@@ -81,8 +81,17 @@ class Source:
                 with source.lock:
                     source.subscribers.remove(entry)
 
-        monkeypatch.setattr(live, "subscribe", subscribe)
-        monkeypatch.setattr(live, "live_items", lambda app: [source.name])
+        original_subscribe, original_items = live.subscribe, live.live_items
+
+        async def routed(app, name, context):  # other apps keep the real hub
+            inner = subscribe if app is source.app else original_subscribe
+            async for seg in inner(app, name, context):
+                yield seg
+
+        self.app = None
+        monkeypatch.setattr(live, "subscribe", routed)
+        monkeypatch.setattr(live, "live_items", lambda app: [source.name]
+                            if app is source.app else original_items(app))
 
     def wait_subscribers(self, n: int, timeout: float = 60.0) -> None:
         with self.joined:
@@ -136,6 +145,7 @@ def served(tmp_path_factory, player_face):
     with pytest.MonkeyPatch.context() as mp:
         source = Source(mp)
         app = make_app(root, face=player_face, timeout=120.0)
+        source.app = app
         with on_loopback(app) as port:
             yield f"http://127.0.0.1:{port}", source
 
@@ -488,3 +498,135 @@ def test_play_live_refuses_what_it_cannot_play(tmp_path, capsys, monkeypatch):
         assert main(args) == 2, args
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0], err
+
+
+# ---------------------------------------------------------------------------------------------
+# through the server's own live hub: a Publisher on loopback, the window's client, the page's
+# route
+@pytest.fixture(scope="module")
+def hub(tmp_path_factory, player_face):
+    """A loopback server with its own live hub (no test source) and a face file."""
+    from facecast.codec.face_xml import write_face
+    from facecast.web.app import make_app
+    from tests.loopback import served as on_loopback
+
+    root = tmp_path_factory.mktemp("hub")
+    write_face(player_face, root / "face.xml")
+    with on_loopback(make_app(root, face=player_face, timeout=120.0)) as port:
+        yield f"http://127.0.0.1:{port}", root / "face.xml"
+
+
+def publish(url: str, frames: FapSequence, stop: threading.Event,
+            seconds: float = 120.0) -> threading.Thread:
+    """Publish frames at their rate from a thread (a performer), over and over until ``stop``
+    (or ``seconds``), then end the item."""
+    import time
+
+    from facecast.adaptation.live_client import Publisher
+
+    def run():
+        pub = Publisher(url, frames.fps)
+        try:
+            start = time.perf_counter()
+            for k in range(int(seconds * frames.fps)):
+                if stop.is_set():
+                    break
+                pub.send(frames.values[k % frames.n_frames], frames.mask[k % frames.n_frames])
+                spare = start + (k + 1) / frames.fps - time.perf_counter()
+                if spare > 0:
+                    time.sleep(spare)
+        finally:
+            pub.close()
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread
+
+
+WINDOW_LIVE = r"""
+import json, sys
+import numpy as np
+from facecast.adaptation.live_client import iter_live
+from facecast.codec.face_xml import read_face
+from facecast.codec.fba import decode_fba
+from facecast.model.fap_sequence import FapSequence
+from facecast.player.window import LiveFeed, WindowPlayer
+
+url, face_file = sys.argv[1:3]
+from facecast.animation.fat import build_fat
+face = read_face(face_file)
+face = face if face.tables else build_fat(face)[0]
+streams = {}
+
+def segments():
+    for seg in iter_live(url, "pc", timeout=60):
+        part = decode_fba(seg.data)
+        part.frame_numbers = seg.first_frame + np.arange(part.n_frames)
+        for k in range(part.n_frames):
+            streams[seg.first_frame + k] = (seg.data, k)
+        yield part
+
+p = WindowPlayer(face, FapSequence.zeros(1, fps=25), 320, 240)
+p.open("facecast live test")
+feed = LiveFeed(segments())
+feed.start()
+body = (slice(40, 240), slice(0, 320))
+same, compared, steps = 0, 0, 0
+while p.live_step(feed, 0.04) is not None and steps < 3000:
+    steps += 1
+    if feed.current is not None and compared < 3 and feed.shown % 5 == 1:
+        shown = p.screen_pixels()
+        data, k = streams[feed.current[0]]
+        p.draw_values(p.deformer.effective_values(decode_fba(data))[k], "direct")
+        same += bool(np.array_equal(p.screen_pixels()[body], shown[body]))
+        compared += 1
+        if compared == 3:
+            print("compared", flush=True)  # the test then ends the item
+    feed.pull(p.deformer)
+    import time; time.sleep(0.01)
+feed.raise_error()
+print(json.dumps({"same": same, "compared": compared, "ended": feed.ended,
+                  "shown": feed.shown, "segments": feed.segments}))
+"""
+
+
+def wait_live(url: str, name: str = NAME, timeout: float = 60.0) -> None:
+    """Until GET /items lists the live item."""
+    import time
+    import urllib.request
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with urllib.request.urlopen(url + "/items", timeout=60) as r:
+            if any(i.get("name") == name and i.get("live") for i in json.loads(r.read())):
+                return
+        time.sleep(0.05)
+    raise AssertionError(f"{name} is not live after {timeout:g} s")
+
+
+def test_the_window_plays_a_published_live_item_to_its_end(display, hub):
+    """A performer publishes through the server's hub; the window's client (iter_live)
+    plays it: the picture of each checked frame is that of drawing the decoded values of the
+    segment it came in; when the performer stops, the window's feed ends."""
+    url, face_file = hub
+    env = dict(os.environ, DISPLAY=display, SDL_VIDEODRIVER="x11", SDL_AUDIODRIVER="dummy")
+    stop = threading.Event()
+    performer = publish(f"{url}/live/{NAME}", source_frames(50), stop)
+    proc = None
+    try:
+        wait_live(url)
+        proc = subprocess.Popen([sys.executable, "-c", WINDOW_LIVE, f"{url}/live/{NAME}",
+                                 str(face_file)], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=env)
+        first = proc.stdout.readline()
+        stop.set()
+        performer.join(60)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        stop.set()
+        if proc is not None:
+            proc.kill()
+    assert first.strip() == "compared" and proc.returncode == 0, err
+    got = json.loads(out.strip().splitlines()[-1])
+    assert got["compared"] == 3 and got["same"] == 3, got
+    assert got["ended"] and got["shown"] > 10, got
