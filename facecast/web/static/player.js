@@ -506,6 +506,21 @@ function fill(select, names, wanted) {
   if (wanted && names.some(([v]) => v === wanted)) select.value = wanted;
 }
 
+async function refreshLive() {
+  // live items come and go: add the new ones to the list (the one playing stays)
+  try {
+    const items = await getJSON('/items');
+    for (const i of items) {
+      if (!i.live || liveItems.has(i.name)) continue;
+      liveItems.add(i.name);
+      const option = document.createElement('option');
+      option.value = i.name;
+      option.textContent = `${i.name} (live)`;
+      $('item').appendChild(option);
+    }
+  } catch (e) { /* the next refresh may do */ }
+}
+
 async function start() {
   try {
     const [items, profiles] = await Promise.all([getJSON('/items'),
@@ -524,6 +539,7 @@ async function start() {
       setStatus(state.error, true);
       return state;
     }
+    setInterval(refreshLive, 5000);
     $('item').addEventListener('change', () => pick());
     $('profile').addEventListener('change', () => pick());
     $('toggle').addEventListener('click', () => (state.playing ? pause() : play()));
