@@ -525,12 +525,15 @@ def publish(url: str, frames: FapSequence, stop: threading.Event,
     from facecast.adaptation.live_client import Publisher
 
     def run():
-        pub = Publisher(url, frames.fps)
+        pub = Publisher(url, frames.fps, timeout=120.0)
         try:
             start = time.perf_counter()
+            left = 10  # frames sent after the stop: the last subscriber gets some
             for k in range(int(seconds * frames.fps)):
                 if stop.is_set():
-                    break
+                    left -= 1
+                    if left < 0:
+                        break
                 pub.send(frames.values[k % frames.n_frames], frames.mask[k % frames.n_frames])
                 spare = start + (k + 1) / frames.fps - time.perf_counter()
                 if spare > 0:
@@ -590,15 +593,16 @@ print(json.dumps({"same": same, "compared": compared, "ended": feed.ended,
 """
 
 
-def wait_live(url: str, name: str = NAME, timeout: float = 60.0) -> None:
-    """Until GET /items lists the live item."""
+def wait_live(url: str, name: str = NAME, timeout: float = 60.0, subscribers: int = 0) -> None:
+    """Until GET /items lists the live item (with that many subscribers or more)."""
     import time
     import urllib.request
 
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         with urllib.request.urlopen(url + "/items", timeout=60) as r:
-            if any(i.get("name") == name and i.get("live") for i in json.loads(r.read())):
+            if any(i.get("name") == name and i.get("live")
+                   and i.get("subscribers", 0) >= subscribers for i in json.loads(r.read())):
                 return
         time.sleep(0.05)
     raise AssertionError(f"{name} is not live after {timeout:g} s")
@@ -630,3 +634,92 @@ def test_the_window_plays_a_published_live_item_to_its_end(display, hub):
     got = json.loads(out.strip().splitlines()[-1])
     assert got["compared"] == 3 and got["same"] == 3, got
     assert got["ended"] and got["shown"] > 10, got
+
+
+async def _page_route_and_a_subscriber(url: str, stop: threading.Event) -> tuple[list, dict]:
+    """The page's route (profile pc) and, beside it, a subscriber on the hub's own wire
+    (iter_live, context pc) reading the same live item until its end."""
+    import aiohttp
+
+    from facecast.adaptation.live_client import iter_live
+
+    wire: dict[int, object] = {}
+
+    def subscriber():
+        for seg in iter_live(f"{url}/live/{NAME}", "pc", timeout=120):
+            wire[seg.index] = seg
+
+    got: list = []
+    async with aiohttp.ClientSession() as session:
+        ws_url = url.replace("http://", "ws://") + f"/player/live/{NAME}?profile=pc"
+        async with session.ws_connect(ws_url) as ws:
+            reader = asyncio.ensure_future(asyncio.to_thread(subscriber))
+            async for msg in ws:
+                got.append(json.loads(msg.data) if msg.type == aiohttp.WSMsgType.TEXT
+                           else msg.data)
+                if sum(isinstance(m, bytes) for m in got) == 12:
+                    stop.set()  # the performer stops: both subscriptions end
+            got.append(("closed", ws.close_code))
+            await reader
+    return got, wire
+
+
+def test_the_page_route_plays_what_the_hub_sends_to_pc(hub, player_face):
+    """Through the server's hub: the page's route forwards, per segment it receives, values
+    that rebuild the engine's vertices of the segment the hub sends a pc subscriber (the same
+    index, decoded), with that subscriber's decision; the performer's end ends the route."""
+    from facecast.web.live_rig import LiveRig, glb_document
+
+    url, _ = hub
+    stop = threading.Event()
+    performer = publish(f"{url}/live/{NAME}", source_frames(50), stop)
+    wait_live(url)
+    got, wire = asyncio.run(_page_route_and_a_subscriber(url, stop))
+    performer.join(60)
+    hello = got[0]
+    assert hello["type"] == "player" and hello["player"] == "gltf"
+    decision = next(m for m in got if isinstance(m, dict) and m.get("type") == "decision")
+    pairs = [(got[i], got[i + 1]) for i in range(len(got) - 1)
+             if isinstance(got[i], dict) and got[i].get("type") == "segment"]
+    common = [(h, b) for h, b in pairs if h["index"] in wire]
+    assert len(common) >= 8, (len(pairs), sorted(wire))
+    doc = glb_document(LiveRig(player_face).glb)
+    deformer = Deformer(player_face)
+    for head, body in common:
+        seg = wire[head["index"]]
+        assert decision["decision"] == seg.decision
+        assert (head["first_frame"], head["frames"]) == (seg.first_frame, seg.frames)
+        values = deformer.effective_values(decode_fba(seg.data))
+        vectors = np.frombuffer(body, "<f4").reshape(head["frames"], head["width"])
+        for vec, want in zip(vectors, values, strict=True):
+            assert np.abs(rebuilt(player_face, doc, hello["channels"], vec)
+                          - deformer.deform(want)).max() < 1e-5
+    assert got[-2] == {"type": "end"} and got[-1][0] == "closed"
+
+
+def test_play_live_plays_until_the_item_ends(display, hub):
+    """``facecast play URL --live`` (pc by default) plays a published item and, when the
+    performer stops, closes and says so."""
+    url, face_file = hub
+    env = dict(os.environ, DISPLAY=display, SDL_VIDEODRIVER="x11", SDL_AUDIODRIVER="dummy")
+    stop = threading.Event()
+    performer = publish(f"{url}/live/{NAME}", source_frames(50), stop)
+    proc = None
+    try:
+        wait_live(url)
+        proc = subprocess.Popen([sys.executable, "-m", "facecast", "play", f"{url}/live/{NAME}",
+                                 "--live", "--face", str(face_file), "--size", "160x120",
+                                 "--seconds", "100"], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=env)
+        wait_live(url, subscribers=1, timeout=120)
+        stop.set()  # the performer stops once the window has joined
+        out, err = proc.communicate(timeout=120)
+    finally:
+        stop.set()
+        performer.join(60)
+        if proc is not None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    lines = out.strip().splitlines()
+    assert lines[0].startswith("keys:") and lines[-1].endswith("the live item ended"), lines
+    assert int(lines[-1].split()[0]) > 0, lines  # "N frames of M segments shown; ..."
