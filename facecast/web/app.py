@@ -31,6 +31,7 @@ import contextlib
 import hashlib
 import json
 import os
+import threading
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from functools import cache
@@ -81,14 +82,16 @@ class _Player:
         self.live_made: OrderedDict[tuple, object] = OrderedDict()
         self.in_flight: dict[tuple, asyncio.Future] = {}
         self.rig: LiveRig | None = None
+        self.rig_lock = threading.Lock()  # one rig, whichever worker asks first
 
     def live_rig(self) -> LiveRig:
         """The player face's rig for live items, built once (in a worker thread)."""
-        if self.rig is None:
-            from facecast.web.live_rig import LiveRig
+        with self.rig_lock:
+            if self.rig is None:
+                from facecast.web.live_rig import LiveRig
 
-            self.rig = LiveRig(self.player_face(), views.PLAYER_SIZE)
-        return self.rig
+                self.rig = LiveRig(self.player_face(), views.PLAYER_SIZE)
+            return self.rig
 
     def player_face(self) -> FaceModel:
         if self.face is None:  # built once, in a worker thread
