@@ -12,6 +12,21 @@ REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
 
 
+def run_here(capsys, *args) -> subprocess.CompletedProcess:
+    """The facecast command run by ``facecast.cli.main`` in this process, reported as
+    ``subprocess.run`` reports a child (exit code, what it printed); for checks where a
+    separate process is not the point."""
+    from facecast.cli import main
+
+    capsys.readouterr()
+    try:
+        code = main([str(a) for a in args])
+    except SystemExit as exc:  # argparse's usage errors
+        code = exc.code
+    said = capsys.readouterr()
+    return subprocess.CompletedProcess(["facecast", *map(str, args)], code, said.out, said.err)
+
+
 def shared_path(*parts: str) -> Path:
     """A path under ../shared, skipping the test with a clear reason when it is absent."""
     path = SHARED.joinpath(*parts)

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -23,7 +22,7 @@ from facecast.codec.gbsd import GBSD_NS, gbsd_bytes
 from facecast.errors import FacecastError
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.loa import ADAPTABLE, LEVELS, REGIONS, loa_mask
-from tests.conftest import all_faps_sequence
+from tests.conftest import all_faps_sequence, run_here
 
 
 @dataclass(frozen=True)
@@ -293,20 +292,6 @@ def _cli(*args: str):
                           text=True, timeout=300)
 
 
-def _in_process(capsys, *args: str) -> SimpleNamespace:
-    """The command run by ``facecast.cli.main`` in this process (as ``_cli`` runs it in a
-    child): its exit code and what it printed."""
-    from facecast.cli import main
-
-    capsys.readouterr()
-    try:
-        code = main(list(args))
-    except SystemExit as exc:  # argparse's usage errors
-        code = exc.code
-    said = capsys.readouterr()
-    return SimpleNamespace(returncode=code, stdout=said.out, stderr=said.err)
-
-
 def test_encode_and_adapt_from_the_command_line(tmp_path, capsys):
     from facecast.codec.fap_text import write_fap
 
@@ -322,7 +307,7 @@ def test_encode_and_adapt_from_the_command_line(tmp_path, capsys):
     assert r.returncode == 0, r.stderr
     assert "candidates" in r.stdout and "rejects" in r.stdout and "phone-svg" in r.stdout
     assert decode_scalable(out.read_bytes()).n_frames in (400, 200)
-    r = _in_process(capsys, "adapt", str(out), "--gbsd", str(gout), "--context", "pc", "-o",
+    r = run_here(capsys, "adapt", str(out), "--gbsd", str(gout), "--context", "pc", "-o",
                     str(tmp_path / "again.fba"), "--loa", "jaw=verylow", "--fps", "12.5")
     assert r.returncode == 0, r.stderr
     got = decode_scalable((tmp_path / "again.fba").read_bytes())
@@ -337,11 +322,11 @@ def test_encode_and_adapt_from_the_command_line(tmp_path, capsys):
                            (["--context", "pc", "--loa", "jaw=huge"], "huge"),
                            (["--context", "pc", "--fps", "7"], "12.5")):
         target = tmp_path / "never.fba"
-        r = _in_process(capsys, "adapt", str(tmp_path / "talk.fba"), "--gbsd",
+        r = run_here(capsys, "adapt", str(tmp_path / "talk.fba"), "--gbsd",
                         str(tmp_path / "talk.gbsd.xml"), "-o", str(target), *extra)
         assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
         assert not target.exists()
-    r = _in_process(capsys, "adapt", str(tmp_path / "talk.fba"), "--gbsd", str(gout),
+    r = run_here(capsys, "adapt", str(tmp_path / "talk.fba"), "--gbsd", str(gout),
                     "--context", "pc", "-o", str(tmp_path / "never.fba"))
     assert r.returncode == 2 and "does not" in r.stderr and not (tmp_path / "never.fba").exists()
 

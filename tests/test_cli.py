@@ -11,24 +11,13 @@ import pytest
 import facecast
 from facecast.cli import build_parser, main
 from facecast.codec.fap_text import read_fap
+from tests.conftest import run_here
 from tests.faces import animated_default_face
 
 
 def run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "facecast", *args], capture_output=True,
                           text=True, timeout=300)
-
-
-def run_here(capsys, *args: str) -> subprocess.CompletedProcess:
-    """The command run by ``main`` in this process, reported as ``run`` reports a child (exit
-    code, what it printed); for checks where a separate process is not the point."""
-    capsys.readouterr()
-    try:
-        code = main(list(args))
-    except SystemExit as exc:  # argparse's usage errors
-        code = exc.code
-    said = capsys.readouterr()
-    return subprocess.CompletedProcess(["facecast", *args], code, said.out, said.err)
 
 
 def test_version_and_help_list_every_subcommand():

@@ -22,6 +22,7 @@ from facecast.codec.face_xml import read_face
 from facecast.codec.fap_text import write_fap
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4 import FAPS, NUM_FAPS, fap
+from tests.conftest import run_here
 from tests.foreign_face import ForeignFace, build_foreign_face, write_files
 
 #: FAP value used to probe the tables (in FAPU; well inside every FAP's range).
@@ -42,20 +43,6 @@ def run(*args: str | Path, cwd: Path | None = None) -> subprocess.CompletedProce
     """The real facecast command."""
     return subprocess.run([sys.executable, "-m", "facecast", *map(str, args)], cwd=cwd,
                           capture_output=True, text=True, timeout=120)
-
-
-def run_here(capsys, *args: str | Path) -> subprocess.CompletedProcess:
-    """The facecast command run by ``main`` in this process, reported as ``run`` reports the
-    real one (exit code, what it printed); for error checks where a child is not the point."""
-    from facecast.cli import main
-
-    capsys.readouterr()
-    try:
-        code = main([str(a) for a in args])
-    except SystemExit as exc:  # argparse's usage errors
-        code = exc.code
-    said = capsys.readouterr()
-    return subprocess.CompletedProcess(["facecast", *map(str, args)], code, said.out, said.err)
 
 
 def assert_clean_error(result: subprocess.CompletedProcess, *names: str,

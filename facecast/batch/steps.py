@@ -110,7 +110,7 @@ def lod(job: StepInput) -> Made:
     """The face as a scalable .fdp stream with its gBSD and AQoS (a .fdp face: rewritten with
     them as it is)."""
     from facecast.adaptation.decision import aqos_to_xml
-    from facecast.adaptation.mesh import level_distances, mesh_aqos
+    from facecast.adaptation.mesh import mesh_aqos
     from facecast.codec.fdp import fdp_gbsd, write_fdp
 
     source = job.sources[0]
@@ -118,16 +118,12 @@ def lod(job: StepInput) -> Made:
     if found is not None and found.name == "fdp":
         scalable = _codec_formats().load(source, "fdp", reader="batch")
     else:
-        from facecast.geometry.lod import scalable_face
+        from facecast.geometry.lod import measure_levels, scalable_face
 
         face = _codec_formats().load(source, "face", reader="batch")
         counts = face_levels(job.params["levels"], face.n_faces)
-        scalable = scalable_face(face, counts, placement=job.params["placement"])
-        if scalable.hausdorff is None or all(h != h for h in scalable.hausdorff):
-            mean, top = level_distances(scalable)
-            scalable.hausdorff = top
-            if all(e != e for e in scalable.errors):
-                scalable.errors = mean
+        scalable = measure_levels(scalable_face(face, counts,
+                                                placement=job.params["placement"]))
     data, units = write_fdp(scalable)
     stream, gbsd, aqos = job.outputs
     return Made({stream: data, gbsd: fdp_gbsd(units, stream.name),

@@ -41,7 +41,7 @@ def parse_levels(text: str) -> list[int]:
 def _build(args: argparse.Namespace, source, say) -> int:
     """FACE.xml --levels ... -o FACE.fdp: simplify, encode, describe, write."""
     from facecast.adaptation.decision import aqos_to_xml
-    from facecast.adaptation.mesh import level_distances, mesh_aqos
+    from facecast.adaptation.mesh import mesh_aqos
     from facecast.codec.fdp import fdp_gbsd, write_fdp
 
     if args.level is not None:
@@ -55,16 +55,12 @@ def _build(args: argparse.Namespace, source, say) -> int:
     face = registry().load(source, "face", reader="lod",
                            hint={"fdp": "lod FACE.fdp --level N -o FACE.xml"})
     try:
-        from facecast.geometry.lod import scalable_face
+        from facecast.geometry.lod import measure_levels, scalable_face
     except ImportError:
         raise FacecastError("lod FACE.xml: this build has no multiresolution simplifier "
                             "(facecast.geometry.lod) yet") from None
-    scalable = scalable_face(face, counts, placement=args.placement or "optimal")
-    if scalable.hausdorff is None or all(h != h for h in scalable.hausdorff):
-        mean, top = level_distances(scalable)
-        scalable.hausdorff = top
-        if all(e != e for e in scalable.errors):
-            scalable.errors = mean
+    scalable = measure_levels(scalable_face(face, counts, placement=args.placement
+                                            or "optimal"))
     data, units = write_fdp(scalable)
     gbsd = fdp_gbsd(units, target.name) if args.gbsd else None
     aqos = aqos_to_xml(mesh_aqos(data, args.output))

@@ -55,7 +55,7 @@ from facecast.model.face_model import (
 from facecast.model.scalable_face import MeshLevels, ScalableFace
 
 __all__ = ["PROXIMITY_REACH", "RESIST", "carry_tables", "fat_weights", "level_distances",
-           "level_errors", "proximity_weights", "reduce_face", "scalable_face"]
+           "level_errors", "measure_levels", "proximity_weights", "reduce_face", "scalable_face"]
 
 #: How much more a fully animated vertex costs to remove than a still one (1 + RESIST times).
 RESIST = 4.0
@@ -293,6 +293,17 @@ def level_distances(scalable: ScalableFace, exact: bool = False
         m, h = symmetric_distance(v, f, full_v, full_f, exact=exact)
         mean[level], worst[level] = m / size, h / size
     return mean, worst
+
+
+def measure_levels(scalable: ScalableFace) -> ScalableFace:
+    """The face with the distances its levels lack filled in (Hausdorff, and the mean where
+    none was measured), as the stream's AQoS needs them."""
+    if scalable.hausdorff is None or all(h != h for h in scalable.hausdorff):
+        mean, top = level_distances(scalable)
+        scalable.hausdorff = top
+        if all(e != e for e in scalable.errors):
+            scalable.errors = mean
+    return scalable
 
 
 def level_errors(scalable: ScalableFace) -> np.ndarray:
