@@ -52,11 +52,18 @@ def warm(tasks, folder: str) -> None:
         execute(task, folder + f"/{os.getpid()}")
 
 
+def _runs(times: list[float]) -> str:
+    return ", ".join(f"{t:.2f}" for t in times) + " s"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clips", type=int, default=24)
     parser.add_argument("--frames", type=int, default=250)
     parser.add_argument("--profiles", default="pc,phone-svg")
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each configuration; "
+                        "the best counts (the machine is shared: the best run is the one "
+                        "least disturbed by others)")
     args = parser.parse_args()
     profiles = tuple(args.profiles.split(","))
     with tempfile.TemporaryDirectory() as tmp:
@@ -72,16 +79,19 @@ def main() -> None:
         # warm this process (imports, numba's cache) on one clip, then the plain loop
         warm(tasks[: int(per_clip)], str(Path(tmp) / "warm"))
         by_step: dict[str, list[float]] = defaultdict(list)
-        start = time.perf_counter()
-        for task in tasks:
-            t0 = time.perf_counter()
-            rows = execute(task, str(Path(tmp) / "loop"))
-            by_step[task.step].append(time.perf_counter() - t0)
-            assert rows[0]["status"] == "ok", rows[0]["error"]
-        loop = time.perf_counter() - start
+        loops = []
+        for run in range(args.repeat):
+            start = time.perf_counter()
+            for task in tasks:
+                t0 = time.perf_counter()
+                rows = execute(task, str(Path(tmp) / f"loop{run}"))
+                by_step[task.step].append(time.perf_counter() - t0)
+                assert rows[0]["status"] == "ok", rows[0]["error"]
+            loops.append(time.perf_counter() - start)
+        loop = min(loops)
         per_task = loop / len(tasks)
         print(f"plain loop (1 process, warm): {loop:.2f} s, {args.clips / loop:.2f} files/s, "
-              f"{per_task * 1000:.1f} ms per task")
+              f"{per_task * 1000:.1f} ms per task (best of {_runs(loops)})")
         for step, times in by_step.items():
             print(f"  {step:16s} {statistics.mean(times) * 1000:8.1f} ms mean "
                   f"({len(times)} tasks)")
@@ -97,14 +107,18 @@ def main() -> None:
                               dashboard_address=None) as cluster, Client(cluster) as client:
                 client.run(warm, tasks[: int(per_clip)], str(Path(tmp) / "warm"))
                 startup = time.perf_counter() - t0
-                t0 = time.perf_counter()
-                summary = run_batch(tasks, Path(tmp) / f"dask{workers}", client=client)
-                wall = time.perf_counter() - t0
-            assert summary.failed == 0 and summary.ok == len(tasks)
+                walls = []
+                for run in range(args.repeat):
+                    t0 = time.perf_counter()
+                    summary = run_batch(tasks, Path(tmp) / f"dask{workers}-{run}",
+                                        client=client)
+                    walls.append(time.perf_counter() - t0)
+                    assert summary.failed == 0 and summary.ok == len(tasks)
+            wall = min(walls)
             figures[workers] = wall
             print(f"dask, {workers} worker process{'es' if workers > 1 else ''}: {wall:.2f} s "
-                  f"({args.clips / wall:.2f} files/s; starting and warming the cluster "
-                  f"took {startup:.2f} s more); load {load()}")
+                  f"({args.clips / wall:.2f} files/s; best of {_runs(walls)}; starting and "
+                  f"warming the cluster took {startup:.2f} s more); load {load()}")
         wall1, wall2 = figures[1], figures[2]
         overhead = max(0.0, wall1 - loop) / len(tasks)
         speedup = wall1 / wall2
