@@ -307,3 +307,49 @@ def test_a_rerun_redoes_a_task_whose_input_or_output_changed(runs, tmp_path):
     assert skipped_rows(moved, manifest, out, {}) is None
     other = replace(encode, params=(("segment_frames", "100"),))
     assert skipped_rows(other, manifest, out, {}) is None  # another option
+
+
+def test_previews_on_the_animation_face_or_the_built_in_one(tmp_path):
+    """--render: every animation gets a preview per profile, as the profile shows faces (3D or
+    2D video, or SVG), on its own face when it has one and on the built-in face otherwise;
+    each video holds the adapted stream's frames and moves."""
+    import av
+    from lxml import etree
+
+    from facecast.batch.tasks import execute
+    from facecast.codec.face_xml import write_face
+    from facecast.codec.fba.codings import decode_fba
+    from facecast.model.default_face import default_face
+
+    root = write_catalogue(tmp_path / "catalogue", clips=1, frames=12, corrupt=False)
+    (root / "faces").mkdir()
+    write_face(default_face(500), root / "faces" / "clip0.xml")
+    profiles = ("pc", "pda", "phone-svg")
+    tasks = build_plan(scan(root), Options(profiles=profiles, placement="inplace",
+                                           render=True, preview_size=(160, 120)))
+    previews = [t for t in tasks if t.step.startswith("preview")]
+    assert sorted((t.source, t.profile, t.step) for t in previews) == sorted(
+        [(s, p, "preview") for s in ["clips/clip0.fap"] for p in profiles]
+        + [("talk.fba", p, "preview-default") for p in profiles])
+    out = tmp_path / "out"
+    for task in tasks:
+        rows = execute(task, str(out))
+        assert all(r["status"] == "ok" for r in rows), rows
+    for task in previews:
+        (made,) = task.outputs
+        path = out / made
+        adapted = next(t for t in tasks if t.key == task.deps[0])
+        seq = decode_fba((out / next(o for o in adapted.outputs if o.endswith(".fba")))
+                         .read_bytes())
+        if task.profile == "phone-svg":
+            assert path.suffix == ".svg"
+            svg = etree.parse(str(path)).getroot()
+            assert svg.tag.endswith("svg") and svg.get("width") == "160"
+            assert svg.find(".//{http://www.w3.org/2000/svg}animate") is not None
+            continue
+        assert path.suffix == ".mp4"
+        with av.open(str(path)) as video:
+            frames = [f.to_ndarray(format="gray") for f in video.decode(video=0)]
+        assert len(frames) == seq.n_frames
+        assert frames[0].shape == (120, 160)
+        assert max(abs(f.astype(int) - frames[0]).mean() for f in frames) > 0.05  # it moves

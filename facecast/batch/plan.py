@@ -128,21 +128,28 @@ def _animation_tasks(anim: Animation, options: Options,
                          deps=(package.key,), reads=package.outputs, profile=profile,
                          params=package.params, face_source=face.shown)
         tasks.append(adapt)
-        if options.render and package is not None:
+        if options.render:
             kind = preview_kind(profile)
             suffix = ".svg" if kind == "svg" else ".mp4"
-            tasks.append(Task(f"preview {profile} {anim.shown}", "preview", anim.shown,
-                              package.inputs, (f"{folder}/{stem}{suffix}",),
-                              deps=(adapt.key,), reads=adapt.outputs, profile=profile,
-                              params=package.params + options.params("preview")
-                              + (("kind", kind),), face_source=face.shown))
+            preview_params = options.params("preview") + (("kind", kind),)
+            if package is not None:
+                tasks.append(Task(f"preview {profile} {anim.shown}", "preview", anim.shown,
+                                  package.inputs, (f"{folder}/{stem}{suffix}",),
+                                  deps=(adapt.key,), reads=adapt.outputs, profile=profile,
+                                  params=package.params + preview_params,
+                                  face_source=face.shown))
+            else:  # on the built-in default face
+                tasks.append(Task(f"preview {profile} {anim.shown}", "preview-default",
+                                  anim.shown, inputs, (f"{folder}/{stem}{suffix}",),
+                                  deps=(adapt.key,), reads=adapt.outputs, profile=profile,
+                                  params=scalable.params + preview_params))
     return tasks
 
 
 def build_plan(catalogue: Catalogue, options: Options) -> list[Task]:
     """Every task of a batch, each after the tasks it depends on: the faces' lod first, then
     per animation its encodes, its Digital Item (with a face), its adaptations per profile
-    and (``render``, with a face) their previews."""
+    and (``render``) their previews, on the animation's face or else the built-in one."""
     used = {a.face.key for a in catalogue.animations if a.face is not None}
     tasks: list[Task] = []
     lods: dict[str, Task] = {}

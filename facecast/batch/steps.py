@@ -10,7 +10,11 @@ from pathlib import Path
 from facecast.codec.formats import CODEC_FORMATS, FormatRegistry, Source
 from facecast.errors import FacecastError
 
-__all__ = ["STEPS", "Made", "StepInput", "face_levels"]
+__all__ = ["PREVIEW_TRIANGLES", "STEPS", "Made", "StepInput", "face_levels"]
+
+#: The triangles of the built-in default face that animations without a face are previewed on
+#: (as the browser player shows plain streams)
+PREVIEW_TRIANGLES = 2000
 
 
 @dataclass
@@ -205,12 +209,24 @@ def _face_for_preview(path: Path):
 def preview(job: StepInput) -> Made:
     """The adapted animation on the adapted face as the profile shows it: an MP4 of the 3D
     renderer or of the 2D portrait, or an animated SVG."""
+    return _render_preview(_face_for_preview(job.reads[0]), job.reads[1], job)
+
+
+def preview_default(job: StepInput) -> Made:
+    """The adapted animation (of an animation without a face) as the profile shows it, on the
+    built-in default face at PREVIEW_TRIANGLES triangles."""
+    from facecast.animation.fat import build_fat
+    from facecast.model.default_face import default_face
+
+    face, _ = build_fat(default_face(triangles=PREVIEW_TRIANGLES))
+    return _render_preview(face, job.reads[0], job)
+
+
+def _render_preview(face, anim_path: Path, job: StepInput) -> Made:
     from facecast.codec.fba.codings import decode_fba
 
-    face_path, anim_path = job.reads[0], job.reads[1]
     (out,) = job.outputs
     seq = decode_fba(anim_path.read_bytes(), anim_path)
-    face = _face_for_preview(face_path)
     width, height = (int(v) for v in job.params["size"].split("x"))
     kind = job.params["kind"]
     if kind == "svg":
@@ -243,4 +259,5 @@ STEPS: dict[str, Callable[[StepInput], Made]] = {
     "package": package,
     "adapt-item": adapt_item,
     "preview": preview,
+    "preview-default": preview_default,
 }
