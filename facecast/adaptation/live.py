@@ -391,7 +391,7 @@ class _Item:
         self.measured = asyncio.Event()  # set at the first AQoS measured, or the end
         self.cuts: OrderedDict[tuple, object] = OrderedDict()  # (segment, decision) -> cut
         self.plans: dict[tuple, BytePlan] = {}  # (layout, decision) -> byte plan
-        self.decisions: dict[tuple, _Decision] = {}  # (context key, AQoS measured) -> decision
+        self.decisions: dict[tuple, asyncio.Future] = {}  # (context, AQoS measured) -> decision
         self.ended = False
         self.done = asyncio.Event()
         self.dispatcher = asyncio.ensure_future(self._dispatch())
@@ -492,11 +492,17 @@ class _Item:
         key = (source if isinstance(source, str) else hashlib.sha256(source).hexdigest(),
                len(self.aqos_parts))
         found = self.decisions.get(key)
-        if found is None:
-            found = await self.hub.submit(_decide, self.aqos(), self.hub.ucd, source,
-                                          self.hub.contexts)
+        if found is None:  # one decision in flight per key, however many subscribers ask
+            found = self.hub.submit(_decide, self.aqos(), self.hub.ucd, source,
+                                    self.hub.contexts)
             self.decisions[key] = found
-        return found
+
+            def forget_failed(fut: asyncio.Future, key=key) -> None:
+                if fut.cancelled() or fut.exception() is not None:
+                    self.decisions.pop(key, None)  # the next subscriber asks again
+
+            found.add_done_callback(forget_failed)
+        return await asyncio.shield(found)
 
     async def cut(self, seg: _Segment, decision: _Decision) -> tuple[bytes, float, int]:
         """A segment cut to a decision, computed once per (segment, decision): by the byte

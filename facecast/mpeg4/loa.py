@@ -91,7 +91,10 @@ def loa_mask(levels: str | Mapping[int | str, str]) -> np.ndarray:
     return keep
 
 
+@cache
 def layer_faps(region: int, level: str) -> np.ndarray:
-    """FAP numbers that a region adds at a level (its layer in the scalable stream)."""
+    """FAP numbers that a region adds at a level (its layer in the scalable stream; read-only)."""
     reg, lev, _ = loa_table()
-    return np.flatnonzero((reg == region) & (lev == level_index(level))) + 1
+    faps = np.flatnonzero((reg == region) & (lev == level_index(level))) + 1
+    faps.setflags(write=False)
+    return faps

@@ -198,6 +198,17 @@ class BitWriter:
         """A signed Exp-Golomb number (0, 1, -1, 2, -2, ...)."""
         self.ue(2 * v - 1 if v > 0 else -2 * v)
 
+    def ue_many(self, values: np.ndarray) -> None:
+        """Unsigned Exp-Golomb numbers, in order (as ``ue`` of each)."""
+        code = np.asarray(values, dtype=np.int64).ravel() + 1
+        if not len(code):
+            return
+        width = 2 * np.frexp(code.astype(np.float64))[1] - 1  # 2 x bit length - 1
+        ends = np.cumsum(width)
+        item = np.repeat(np.arange(len(code)), width)
+        shift = ends[item] - 1 - np.arange(int(ends[-1]))  # bits left after this one
+        self.bits.extend(((code[item] >> shift) & 1).astype(np.uint8).tobytes())
+
     def stuff(self) -> None:
         """'0' then '1's up to the byte boundary, a whole 0x7F when already aligned."""
         k = 8 - len(self.bits) % 8

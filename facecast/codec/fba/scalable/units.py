@@ -41,9 +41,17 @@ from facecast.codec.fba import dct
 from facecast.codec.fba.arith import EMULATION, TRUNCATED, decode_segment, reset_models
 from facecast.codec.fba.arith_encode import encode_segment
 from facecast.codec.fba.bits import BitWriter, UnitReader
-from facecast.codec.fba.scalable.channels import MAX_SPAN, channel_range, channels, predict
+from facecast.codec.fba.scalable.channels import (
+    EXP_CH,
+    MAX_SPAN,
+    VIS_CH,
+    channel_range,
+    channels,
+    predict,
+)
 from facecast.codec.fba.scalable.layout import Layer
 from facecast.codec.fba.syntax import CODING_DCT, quantise
+from facecast.mpeg4.faps import NUM_FAPS
 
 
 def _models(sizes: np.ndarray):
@@ -89,60 +97,95 @@ def read_segment(r: UnitReader, ids: np.ndarray, sizes: np.ndarray, what: str) -
 
 
 def encode_unit(levels: np.ndarray, present: np.ndarray, rows: np.ndarray, lay: Layer,
-                 hi: int, raw: np.ndarray, q: int) -> bytes:
-    """One unit's body; for a DCT layer ``levels`` receives the reconstructed values."""
+                 hi: int, raw: np.ndarray, q: int, columns: UnitColumns | None = None) -> bytes:
+    """One unit's body; for a DCT layer ``levels`` receives the reconstructed values.
+
+    ``columns``: the predictive channels of ``rows`` (built here when not given)."""
     fidx = lay.faps() - 1
-    sub = present[np.ix_(rows, fidx)]
+    enhancement = lay.temporal == 1
+    if columns is None and lay.coding != CODING_DCT:
+        columns = UnitColumns(levels, present, rows, enhancement, hi)
+    sub = present[rows][:, fidx] if columns is None else columns.fap_present[:, fidx]
     in_unit = sub.any(axis=0)
     faps = fidx[in_unit]
     varying = faps[~sub[:, in_unit].all(axis=0)]
-    enhancement = lay.temporal == 1
-    preds = {}
-    uses_base = False
-    for f in faps:
-        for c in channels(int(f)):
-            has, pred = predict(levels, present, rows, int(c), int(f), enhancement, hi)
-            if lay.coding == CODING_DCT and not enhancement:
-                has, pred = has[:0], pred[:0]  # DCT base units predict nothing
-            preds[int(c)] = (has, pred)
-            uses_base |= enhancement and len(has) > 0
+    if lay.coding == CODING_DCT:
+        none = np.zeros(0, dtype=np.int64)  # DCT base units predict nothing
+        preds = {f: predict(levels, present, rows, f, f, True, hi) if enhancement
+                 else (none, none) for f in faps.tolist()}
+        uses_base = any(len(has) for has, _pred in preds.values())
+    else:
+        chan = np.concatenate([channels(int(f)) for f in faps]) if len(faps) else faps
+        uses_base = enhancement and bool(columns.has[:, chan].any())
     w = BitWriter()
     w.write(int(len(varying) > 0), 1)
     w.write(int(uses_base), 1)
-    for b in in_unit:
-        w.write(int(b), 1)
+    w.extend(in_unit.astype(np.uint8))
     if len(varying):
-        vset = set(varying.tolist())
-        for f in faps:
-            w.write(int(f in vset), 1)
-        bits = present[np.ix_(rows, varying)].T.astype(np.int64)  # FAP by FAP
+        w.extend(np.isin(faps, varying).astype(np.uint8))
+        bits = sub[:, np.isin(fidx, varying)].T.astype(np.int64)  # FAP by FAP
         ids = np.repeat(np.arange(len(varying)), len(rows))
         write_segment(w, bits.ravel(), ids, np.full(len(varying), 2, dtype=np.int64))
     if lay.coding == CODING_DCT:
         _encode_dct_values(w, levels, present, rows, faps, preds, raw, q)
-        return w.packed()
-    syms, ids, sizes = [], [], []
-    for f in faps:
-        idx = np.flatnonzero(present[rows, f])
-        for c in channels(int(f)):
-            has, pred = preds[int(c)]
-            vals = levels[rows[idx], c]
-            intra = np.ones(len(idx), dtype=bool)
-            intra[np.searchsorted(idx, has)] = False
-            for v in vals[intra]:
-                w.se(int(v))
-            if len(has):
-                d = levels[rows[has], c] - pred
-                lo, top = int(d.min()), int(d.max())
-                w.se(lo)
-                w.ue(top - lo)
-                syms.append(d - lo)
-                ids.append(np.full(len(d), len(sizes)))
-                sizes.append(top - lo + 1)
-    if sizes:
-        write_segment(w, np.concatenate(syms), np.concatenate(ids),
-                      np.asarray(sizes, dtype=np.int64))
+    else:
+        columns.write(w, chan)
     return w.packed()
+
+
+def _signed(v: np.ndarray) -> np.ndarray:
+    """The Exp-Golomb code numbers of signed values (0, 1, -1, 2, -2 -> 0, 1, 2, 3, 4)."""
+    return np.where(v > 0, 2 * v - 1, -2 * v)
+
+
+_INT_MAX, _INT_MIN = np.iinfo(np.int64).max, np.iinfo(np.int64).min
+#: The FAP (0-based) of each channel.
+_CHANNEL_FAP = np.concatenate([np.arange(NUM_FAPS), np.zeros(len(VIS_CH), dtype=np.int64),
+                               np.ones(len(EXP_CH), dtype=np.int64)])
+
+
+class UnitColumns:
+    """Every channel's prediction over some rows (one temporal layer of one segment):
+    presence, levels, whether a row has a predictor and the prediction, rows x channels."""
+
+    def __init__(self, levels: np.ndarray, present: np.ndarray, rows: np.ndarray,
+                 enhancement: bool, hi: int) -> None:
+        self.fap_present = present[rows]
+        self.present = self.fap_present[:, _CHANNEL_FAP]
+        self.levels = levels[rows]
+        if enhancement:  # from the base layer's even neighbours (see ``predict``)
+            after = np.minimum(rows + 1, hi - 1)
+            pa = present[rows - 1][:, _CHANNEL_FAP]
+            pb = present[after][:, _CHANNEL_FAP] & (rows + 1 < hi)[:, None]
+            la, lb = levels[rows - 1], levels[after]
+            self.pred = np.where(pa & pb, (la + lb) >> 1, np.where(pa, la, lb))
+            self.has = self.present & (pa | pb)
+        else:  # DPCM: from the previous present frame of the unit
+            at = np.where(self.present, np.arange(len(rows))[:, None], -1)
+            before = np.vstack([np.full((1, at.shape[1]), -1),
+                                np.maximum.accumulate(at, axis=0)[:-1]])
+            self.pred = np.take_along_axis(self.levels, np.maximum(before, 0), axis=0)
+            self.has = self.present & (before >= 0)
+
+    def write(self, w: BitWriter, chan: np.ndarray) -> None:
+        """Steps 3 and 4 of a predictive unit for channels ``chan`` (in their order): each
+        one's intra levels and delta range, then the arithmetic segment of the deltas."""
+        n = len(self.levels)
+        levels = self.levels[:, chan].T
+        has = self.has[:, chan].T
+        intra = self.present[:, chan].T & ~has
+        delta = levels - self.pred[:, chan].T
+        col, row = np.nonzero(intra)
+        with_deltas = np.flatnonzero(has.any(axis=1))
+        lo = np.where(has, delta, _INT_MAX).min(axis=1)[with_deltas]
+        top = np.where(has, delta, _INT_MIN).max(axis=1)[with_deltas]
+        keys = np.concatenate([col * (n + 2) + row, with_deltas * (n + 2) + n,
+                               with_deltas * (n + 2) + n + 1])
+        codes = np.concatenate([_signed(levels[intra]), _signed(lo), top - lo])
+        w.ue_many(codes[np.argsort(keys, kind="stable")])
+        if len(with_deltas):
+            rank = np.searchsorted(with_deltas, np.nonzero(has)[0])
+            write_segment(w, delta[has] - lo[rank], rank, top - lo + 1)
 
 
 def _encode_dct_values(w: BitWriter, levels: np.ndarray, present: np.ndarray, rows: np.ndarray,

@@ -9,7 +9,7 @@ import numpy as np
 
 from facecast.codec.fba.scalable.channels import channel_levels
 from facecast.codec.fba.scalable.layout import MAGIC, VERSION, Header, Layer, fps_fraction, leb128
-from facecast.codec.fba.scalable.units import encode_unit
+from facecast.codec.fba.scalable.units import UnitColumns, encode_unit
 from facecast.codec.fba.syntax import CODING_DCT, CODING_PREDICTIVE, EncodeOptions, EncoderWarning
 from facecast.codec.gbsd import Parameter, Unit
 from facecast.model.fap_sequence import FapSequence
@@ -47,13 +47,18 @@ def write_scalable(seq: FapSequence, options: EncodeOptions) -> tuple[bytes, lis
     for lay in layers:
         units.append(Unit(":FBA:Scalable:Layer", len(out), Layer.SIZE, lay.marker))
         out += lay.pack()
+    fap_index = [lay.faps() - 1 for lay in layers]
     for s, lo in enumerate(range(0, n, segment_frames)):
         hi = min(n, lo + segment_frames)
-        for lay in layers:
-            rows = np.arange(lo + lay.temporal, hi, n_temporal)
-            if not len(rows) or not present[np.ix_(rows, lay.faps() - 1)].any():
+        rows = [np.arange(lo + t, hi, n_temporal) for t in range(n_temporal)]
+        columns = [UnitColumns(levels, present, r, t == 1, hi) if len(r) else None
+                   for t, r in enumerate(rows)]
+        for lay, fidx in zip(layers, fap_index, strict=True):
+            t = lay.temporal
+            if columns[t] is None or not columns[t].fap_present[:, fidx].any():
                 continue
-            body = encode_unit(levels, present, rows, lay, hi, raw, q)
+            body = encode_unit(levels, present, rows[t], lay, hi, raw, q,
+                               None if lay.coding == CODING_DCT else columns[t])
             unit = bytes([lay.ident]) + leb128(s) + leb128(len(body)) + body
             units.append(Unit(":FBA:Scalable:Unit", len(out), len(unit), f"{lay.marker} S{s}"))
             out += unit
