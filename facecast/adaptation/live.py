@@ -79,6 +79,25 @@ _FRAME_HEAD = struct.Struct("<I9s4h6h")
 _N_FAPS = 68
 
 
+#: A subscriber's socket holding more unsent bytes than this is slow (its sending waits).
+SOCKET_HIGH_WATER = 64 * 1024
+#: How often a slow subscriber's socket is looked at again, in seconds.
+DRAIN_POLL = 0.02
+WS_TEXT, WS_BINARY = 0x1, 0x2
+
+
+def ws_frame(opcode: int, payload: bytes) -> bytes:
+    """One final, unmasked WebSocket frame (RFC 6455 section 5.2: a server's frame)."""
+    n = len(payload)
+    if n < 126:
+        head = struct.pack("!BB", 0x80 | opcode, n)
+    elif n < 1 << 16:
+        head = struct.pack("!BBH", 0x80 | opcode, 126, n)
+    else:
+        head = struct.pack("!BBQ", 0x80 | opcode, 127, n)
+    return head + payload
+
+
 class LiveError(FacecastError):
     """A live item that cannot be published or subscribed to as asked."""
 
@@ -339,6 +358,8 @@ class _Subscriber:
         self.skipped = 0
         self.sent = 0
         self.busy = False  # its sending is waiting for the reader
+        self.sending = False  # its sender holds a segment (from ``next`` to its send)
+        self.transport = None  # its socket's, once the dispatcher may write to it directly
         self.ended = False
 
     def put(self, seg: _Segment) -> None:
@@ -356,6 +377,24 @@ class _Subscriber:
         self.ended = True
         self.wake.set()
 
+    def send_now(self, seg: _Segment) -> bool:
+        """Write a segment to the subscriber's socket at once, if nothing is ahead of it, the
+        socket is not backed up and its cut is ready (else it is queued for its sender)."""
+        transport = self.transport
+        if (transport is None or self.queue or self.sending or self.decision is None
+                or transport.is_closing()
+                or transport.get_write_buffer_size() > SOCKET_HIGH_WATER):
+            return False
+        decision = self.decision
+        cut = self.item.cut_now(seg, decision)
+        if cut is None:
+            return False
+        changed = decision is not self.sent_decision
+        transport.write(self.item.wire(seg, decision, *cut, changed, self.skipped))
+        self.sent_decision = decision
+        self.sent += 1
+        return True
+
     async def next(self) -> _Segment | None:
         """The next segment queued, or None once the item ended and the queue is empty."""
         while not self.queue:
@@ -363,6 +402,7 @@ class _Subscriber:
                 return None
             self.wake.clear()
             await self.wake.wait()
+        self.sending = True
         return self.queue.popleft()
 
 
@@ -391,6 +431,7 @@ class _Item:
         self.measured = asyncio.Event()  # set at the first AQoS measured, or the end
         self.cuts: OrderedDict[tuple, object] = OrderedDict()  # (segment, decision) -> cut
         self.plans: dict[tuple, BytePlan] = {}  # (layout, decision) -> byte plan
+        self.wires: OrderedDict[tuple, bytes] = OrderedDict()  # -> WebSocket frames
         self.decisions: dict[tuple, asyncio.Future] = {}  # (context, AQoS measured) -> decision
         self.ended = False
         self.done = asyncio.Event()
@@ -463,7 +504,8 @@ class _Item:
                 self.encoded += 1
                 self.bytes += len(seg.data)
                 for sub in list(self.subscribers):
-                    sub.put(seg)
+                    if not sub.send_now(seg):
+                        sub.put(seg)
                 while len(self.cuts) > 8 * KEEP_SEGMENTS:
                     self.cuts.popitem(last=False)
         finally:
@@ -475,6 +517,26 @@ class _Item:
             self.hub.forget(self)
 
     # -- the subscribers' side
+    def wire(self, seg: _Segment, decision: _Decision, data: bytes, fps: float, frames: int,
+             changed: bool, skipped: int) -> bytes:
+        """The WebSocket frames that send a segment (its decision message first when
+        ``changed``), built once per (segment, decision, skipped) for every socket."""
+        key = (seg.index, decision.key, id(decision) if changed else None, skipped)
+        found = self.wires.get(key)
+        if found is None:
+            head = ws_frame(WS_TEXT, json.dumps(
+                {"type": "segment", "index": seg.index, "first_frame": seg.first_frame,
+                 "frames": frames, "fps": fps, "source_fps": self.fps,
+                 "skipped": skipped}).encode())
+            if changed:
+                head = ws_frame(WS_TEXT, json.dumps(
+                    {"type": "decision", "decision": decision.summary,
+                     "from_segment": seg.index}).encode()) + head
+            found = self.wires[key] = head + ws_frame(WS_BINARY, data)
+            while len(self.wires) > 8 * KEEP_SEGMENTS:
+                self.wires.popitem(last=False)
+        return found
+
     def aqos(self):
         """The live AQoS measured so far (cached per number of segments measured)."""
         n = len(self.aqos_parts)
@@ -503,6 +565,19 @@ class _Item:
 
             found.add_done_callback(forget_failed)
         return await asyncio.shield(found)
+
+    def cut_now(self, seg: _Segment, decision: _Decision) -> tuple[bytes, float, int] | None:
+        """A segment's cut if it is made, or can be made by a byte plan, now; else None."""
+        key = (seg.index, decision.key)
+        found = self.cuts.get(key)
+        if found is not None:
+            return None if isinstance(found, asyncio.Future) else found
+        plan = self.plans.get((plan_key(seg.data), decision.key))
+        if plan is None:
+            return None
+        data = plan.apply(seg.data)
+        out = self.cuts[key] = (data, *_cut_facts(data))
+        return out
 
     async def cut(self, seg: _Segment, decision: _Decision) -> tuple[bytes, float, int]:
         """A segment cut to a decision, computed once per (segment, decision): by the byte
@@ -679,7 +754,7 @@ async def _segments(item: _Item, sub: _Subscriber) -> AsyncIterator[tuple]:
         sub.sent += 1
         sub.busy = True
         yield seg, decision, data, fps, frames, changed
-        sub.busy = False
+        sub.busy = sub.sending = False
 
 
 async def subscribe(app: web.Application, name: str, context: str | bytes
@@ -766,18 +841,16 @@ async def _subscriber_socket(request: web.Request) -> web.StreamResponse:
         except FacecastError as exc:
             await ws.send_str(json.dumps({"type": "error", "error": _error_text(exc)}))
             return ws
+        transport = sub.transport = request.transport
         async for seg, decision, data, fps, frames, changed in _segments(item, sub):
-            if ws.closed:
+            if ws.closed or transport is None or transport.is_closing():
                 break
-            # busy from here to the next segment (_segments): the sends await the drain
-            if changed:
-                await ws.send_str(json.dumps({"type": "decision", "decision": decision.summary,
-                                              "from_segment": seg.index}))
-            await ws.send_str(json.dumps({"type": "segment", "index": seg.index,
-                                          "first_frame": seg.first_frame, "frames": frames,
-                                          "fps": fps, "source_fps": item.fps,
-                                          "skipped": sub.skipped}))
-            await ws.send_bytes(data)
+            # busy from here to the next segment (_segments), while the socket drains
+            transport.write(item.wire(seg, decision, data, fps, frames, changed, sub.skipped))
+            while transport.get_write_buffer_size() > SOCKET_HIGH_WATER:
+                if transport.is_closing():
+                    break
+                await asyncio.sleep(DRAIN_POLL)
         if not ws.closed:
             await ws.send_str(json.dumps({"type": "end", "skipped": sub.skipped}))
     except (ConnectionError, RuntimeError):
