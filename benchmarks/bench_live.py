@@ -99,6 +99,42 @@ def latency(base: str, seconds: float, segment: int) -> None:
           f"max {lat_ms.max():.1f} ms   [{load()}]")
 
 
+def thin_link(base: str, seconds: float) -> None:
+    import threading
+
+    seq = demo_animation(seconds, FPS)
+    url = f"{base}/live/thin"
+    sent: list = []
+    thread = threading.Thread(target=publish_paced, args=(url, seq, sent, 2))
+    thread.start()
+    while True:
+        try:
+            sub = iter_live(url, "thin-link")
+            break
+        except Exception:  # noqa: BLE001 - not publishing yet
+            time.sleep(0.05)
+    segs, lat = [], []
+    for seg in sub:
+        frames = decode_fba(seg.data)
+        done = time.time()
+        step = round(seg.source_fps / seg.fps)
+        segs.append((seg, seg.frames * step))
+        lat += [done - sent[seg.first_frame + k * step] for k in range(frames.n_frames)
+                if seg.first_frame + k * step < len(sent)]
+    thread.join()
+    if not segs:
+        print("  thin-link: no segment received")
+        return
+    first, n = segs[0]
+    full = [(s, m) for s, m in segs if m == n]
+    kbit = sum(len(s.data) for s, _m in full) * 8 / (sum(m for _s, m in full) / FPS) / 1000
+    lat_ms = np.array(lat) * 1000
+    print(f"  thin-link (1.2 kbit/s): {n}-frame segments from frame {first.first_frame} "
+          f"({first.first_frame / FPS:.1f} s in), {len(segs)} segments, {kbit:.2f} kbit/s "
+          f"received, decision {first.decision}; latency median {np.median(lat_ms):.0f} ms, "
+          f"p99 {np.percentile(lat_ms, 99):.0f} ms   [{load()}]")
+
+
 def bitrate() -> None:
     from facecast.adaptation import decision as dec
     from facecast.adaptation.aqos import compute_aqos
@@ -227,6 +263,9 @@ def main() -> None:
         print("1. end-to-end latency, Publisher.send -> decoded frame (pc):")
         for n in sorted({args.segment, 4}):
             latency(base, args.seconds, n)
+        print("1b. a thin link from the start: moved to a track of longer segments "
+              f"(ladder {live.LADDER}):")
+        thin_link(base, max(args.seconds, 12.0))
         print("2. bit rate, demo animation (20 s):")
         bitrate()
         print("3. concurrent subscribers, one server process, clients in another:")

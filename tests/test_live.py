@@ -1,8 +1,9 @@
 """Live items (issue 18): a performer -> the server -> subscribers, each adapted to its device.
 
-One published run (the demo animation, 2 s at 25 fps, paced in real time) feeds every
+One published run (the demo animation, 4 s at 25 fps, paced in real time) feeds every
 subscriber the module's tests look at: pc, phone-svg and thin-link from the start, a late
-joiner, a context change mid-stream, and a reader that stops reading. Each received segment is
+joiner, a context change mid-stream (to thin-link), and a reader that stops reading. The thin
+link cannot take 2-frame segments: it is moved to a track of longer ones. Each received segment is
 checked against the stored path: the same frames encoded as one scalable stream, adapted by
 the engine to the same decision, decoded.
 """
@@ -74,7 +75,7 @@ def run():
     """Publish the demo animation once with every kind of subscriber watching."""
     from facecast.adaptation.server import make_app
 
-    seq = demo_animation(2.0, FPS)
+    seq = demo_animation(4.0, FPS)
     app = make_app(Path(tempfile.mkdtemp()))
     loops = []
 
@@ -123,7 +124,7 @@ def run():
                 with urllib.request.urlopen(f"http://127.0.0.1:{port}/items") as r:
                     out["listing"] = json.loads(r.read())
                 out["live_items"] = live.live_items(app)
-            if k == 30:  # the change is decided before the frames after it are sent
+            if k == 60:  # the change (measured on 50 frames kept) is decided by now
                 for _ in range(600):
                     if live.hub_stats(app)["context_changes"]:
                         break
@@ -148,15 +149,25 @@ def test_three_devices_each_get_the_source_reduced_to_their_decision(run):
     decisions = {}
     for profile in ("pc", "phone-svg", "thin-link"):
         segs = run[profile]
-        assert [s.index for s in segs] == list(range(seq.n_frames // N)), profile
+        if profile != "thin-link":
+            assert [s.index for s in segs] == list(range(seq.n_frames // N)), profile
         assert run["skipped"][profile] == 0
         check_segments(segs, seq)
         decisions[profile] = segs[0].decision
     assert decisions["pc"]["jaw"] == "high" and decisions["pc"]["fps"] == "25"
     # the thin link cannot take what the pc takes: fewer levels or half the rate
     assert decisions["thin-link"] != decisions["pc"]
-    assert sum(decode_fba(s.data).mask.sum() for s in run["thin-link"]) < \
-        sum(decode_fba(s.data).mask.sum() for s in run["pc"])
+    # ... nor 2-frame segments: from the first even frame after its decision, it gets
+    # segments of the first length of the ladder whose decision fits its 1200 bit/s
+    from facecast.codec.fba.scalable import Header
+
+    thin = run["thin-link"]
+    step = round(FPS / thin[0].fps)
+    n = Header.parse(thin[0].data).segment_frames * step  # (the header's: at the cut's rate)
+    assert n in live.LADDER and all(s.decision == thin[0].decision for s in thin)
+    assert [s.first_frame for s in thin] == list(range(thin[0].first_frame, seq.n_frames, n))
+    assert thin[0].first_frame >= n  # measured on n frames kept before it was decided
+    assert all(Header.parse(s.data).segment_frames * step == n for s in thin)
 
 
 def test_a_late_joiner_starts_at_a_segment_boundary_with_a_whole_stream(run):
@@ -168,10 +179,18 @@ def test_a_late_joiner_starts_at_a_segment_boundary_with_a_whole_stream(run):
 
 def test_a_context_change_applies_from_the_next_segment(run):
     segs = run["changer"]
+    from facecast.codec.fba.scalable import Header
+
     pc = [s for s in segs if s.decision == run["pc"][0].decision]
-    thin = [s for s in segs if s.decision == run["thin-link"][0].decision]
-    assert len(pc) >= 3 and thin and len(pc) + len(thin) == len(segs)
-    assert max(s.index for s in pc) < min(s.index for s in thin)  # one switch, no going back
+    thin = segs[len(pc):]  # decided on what was measured when it changed: on a track of the
+    # ladder, at the thin link's levels
+    assert len(pc) >= 3 and thin, [(s.first_frame, s.frames, s.decision) for s in segs[-3:]]
+    assert all(s.decision == thin[0].decision != pc[0].decision for s in thin)
+    assert Header.parse(thin[0].data).segment_frames * round(FPS / thin[0].fps) in live.LADDER
+    # one switch, no going back, no frame twice (the thin link's track of longer segments)
+    assert max(s.first_frame for s in pc) < min(s.first_frame for s in thin)
+    assert all(a.first_frame + a.frames * round(FPS / a.fps) <= b.first_frame
+               for a, b in zip(segs, segs[1:], strict=False))
     check_segments(segs, run["seq"])
 
 
@@ -181,8 +200,9 @@ def test_a_reader_that_stops_skips_segments_and_stalls_no_one(run):
     assert 1 < len(slow) < total  # it skipped ...
     assert slow[-1].index == total - 1  # ... the oldest, and caught up with the source
     check_segments(slow, run["seq"])
-    for profile in ("pc", "phone-svg", "thin-link"):  # the others got every segment
+    for profile in ("pc", "phone-svg"):  # the others got every segment
         assert len(run[profile]) == total
+    assert run["skipped"]["thin-link"] == 0
 
 
 def test_the_source_stopping_ends_every_subscription(run):

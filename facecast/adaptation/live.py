@@ -79,6 +79,17 @@ _FRAME_HEAD = struct.Struct("<I9s4h6h")
 _N_FAPS = 68
 
 
+#: Longer segment lengths a subscriber is moved to when its decision on the item's own
+#: segments is infeasible (a thin link: the header and layer table repeat per segment).
+LADDER = (8, 16, 50, 100, 250)
+#: Frames kept to measure a longer segment length on before a subscriber decides on it.
+HISTORY_FRAMES = max(LADDER)
+#: The share of a subscriber's bandwidth a live decision may use: the live AQoS is measured
+#: on a few segments, and the content that follows may need more.
+BANDWIDTH_MARGIN = 0.9
+#: A longer segment length is measured on at most this many of its segments (of the frames
+#: kept) before a subscriber decides on it; its own first segments are measured as they come.
+SEED_SEGMENTS = 2
 #: A subscriber's socket holding more unsent bytes than this is slow (its sending waits).
 SOCKET_HIGH_WATER = 64 * 1024
 #: How often a slow subscriber's socket is looked at again, in seconds.
@@ -221,6 +232,7 @@ class _Decision:
     key: tuple
     loa: dict
     fps: float | None
+    feasible: bool = True
 
 
 def _encode_segment(index: int, first: int, frames: list, fps: float, segment_frames: int,
@@ -256,12 +268,15 @@ def _decide(aqos, ucd, source: str | bytes, contexts: dict) -> _Decision:
         context = read_context(source)
         if isinstance(source, str):
             contexts[source] = context
-    choice = dec.decide(aqos, ucd, context_inputs(context))
+    inputs = context_inputs(context)
+    inputs["BANDWIDTH"] *= BANDWIDTH_MARGIN  # measured on a few frames: keep some in hand
+    choice = dec.decide(aqos, ucd, inputs)
     summary = Adaptation(b"", b"", choice, aqos).summary()
     loa = {REGIONS[r]: choice.label(aqos, f"LOA_{REGIONS[r]}") for r in ADAPTABLE
            if f"LOA_{REGIONS[r]}" in choice.values}
     fps = choice.values.get("FPS")
-    return _Decision(summary, tuple(sorted(choice.values.items())), loa, fps)
+    return _Decision(summary, tuple(sorted(choice.values.items())), loa, fps,
+                     bool(choice.feasible))
 
 
 def engine_cut(data: bytes, gbsd, loa: dict, fps: float | None, *, aqos=None, ucd=None,
@@ -360,6 +375,7 @@ class _Subscriber:
         self.busy = False  # its sending is waiting for the reader
         self.sending = False  # its sender holds a segment (from ``next`` to its send)
         self.transport = None  # its socket's, once the dispatcher may write to it directly
+        self.last_frame = -1  # the last frame it was sent
         self.ended = False
 
     def put(self, seg: _Segment) -> None:
@@ -377,6 +393,31 @@ class _Subscriber:
         self.ended = True
         self.wake.set()
 
+    def decided(self, track: _Item, decision: _Decision) -> None:
+        """Apply a decision from the next segment on, moving to its track if it is another:
+        the new track's segments start after the last frame sent (an overlapping one is
+        skipped)."""
+        if track is not self.item:
+            if self.ended or track.ended:  # the item has ended: what is queued is sent, by
+                if self.decision is not None:  # the decision it had, if it had one
+                    return
+            else:
+                self.item.subscribers.discard(self)
+                if self.sent:  # (before its first decision, it had not joined yet)
+                    self.skipped += len(self.queue)
+                self.queue.clear()
+                self.item = track
+                track.subscribers.add(self)
+        self.decision = decision
+
+    def overlaps(self, seg: _Segment) -> bool:
+        """Whether a segment starts at or before the last frame sent (after a track change);
+        then it is skipped."""
+        if seg.first_frame > self.last_frame:
+            return False
+        self.skipped += 1
+        return True
+
     def send_now(self, seg: _Segment) -> bool:
         """Write a segment to the subscriber's socket at once, if nothing is ahead of it, the
         socket is not backed up and its cut is ready (else it is queued for its sender)."""
@@ -385,6 +426,8 @@ class _Subscriber:
                 or transport.is_closing()
                 or transport.get_write_buffer_size() > SOCKET_HIGH_WATER):
             return False
+        if self.overlaps(seg):
+            return True
         decision = self.decision
         cut = self.item.cut_now(seg, decision)
         if cut is None:
@@ -393,6 +436,7 @@ class _Subscriber:
         transport.write(self.item.wire(seg, decision, *cut, changed, self.skipped))
         self.sent_decision = decision
         self.sent += 1
+        self.last_frame = seg.first_frame + seg.frames - 1
         return True
 
     async def next(self) -> _Segment | None:
@@ -410,8 +454,9 @@ class _Item:
     """A live item: its frames so far, its segments, its subscribers."""
 
     def __init__(self, hub: _Hub, name: str, fps: float, segment_frames: int,
-                 fap_quant: int) -> None:
+                 fap_quant: int, parent: _Item | None = None) -> None:
         self.hub = hub
+        self.parent = parent  # the item whose frames a longer-segment track follows
         self.name = name
         self.fps = fps
         self.segment_frames = segment_frames
@@ -433,6 +478,11 @@ class _Item:
         self.plans: dict[tuple, BytePlan] = {}  # (layout, decision) -> byte plan
         self.wires: OrderedDict[tuple, bytes] = OrderedDict()  # -> WebSocket frames
         self.decisions: dict[tuple, asyncio.Future] = {}  # (context, AQoS measured) -> decision
+        self.tracks: dict[int, _Item] = {}  # segment length -> a track of longer segments
+        self.history: deque = deque(maxlen=HISTORY_FRAMES)  # the last frames (no track's)
+        self.history_grew = asyncio.Event()
+        self.seeded = asyncio.Event()  # a track's AQoS measured on the frames kept
+        self.seeded.set()
         self.ended = False
         self.done = asyncio.Event()
         self.dispatcher = asyncio.ensure_future(self._dispatch())
@@ -459,6 +509,12 @@ class _Item:
                    np.asarray(mask, bool).reshape(_N_FAPS), vis.reshape(4), ex.reshape(6)))
 
     def _add(self, frame: tuple) -> None:
+        if self.parent is None:
+            self.history.append(frame)
+            self.history_grew.set()
+            for track in self.tracks.values():
+                if self.next_frame >= track.next_frame:  # from an even frame on
+                    track._add(frame)
         if not self.pending:
             self.first_frame = self.next_frame
         self.pending.append(frame)
@@ -484,7 +540,10 @@ class _Item:
             return
         self._flush()
         self.ended = True
+        self.history_grew.set()
         self.order.put_nowait(None)
+        for track in self.tracks.values():
+            track.end()
 
     async def _dispatch(self) -> None:
         """Hand the segments, in order, to every subscriber's queue."""
@@ -517,6 +576,55 @@ class _Item:
             self.hub.forget(self)
 
     # -- the subscribers' side
+    async def choose(self, source: str | bytes) -> tuple[_Item, _Decision]:
+        """The track (this item, or one of longer segments) and decision for a context: this
+        item's, unless it is infeasible; then the first segment length of ``LADDER``, measured
+        on the frames kept, whose decision is feasible (else the longest measured)."""
+        decision = await self.decide(source)
+        best = (self, decision)
+        for n in LADDER:
+            if decision.feasible or self.parent is not None:
+                break
+            if n <= self.segment_frames:
+                continue
+            while len(self.history) < n and not self.ended:
+                self.history_grew.clear()
+                await self.history_grew.wait()
+            if self.ended:  # no frame is left for a new track
+                break
+            track = await self.track(n)
+            decision = await track.decide(source)
+            best = (track, decision)
+        return best
+
+    async def track(self, n: int) -> _Item:
+        """The track of n-frame segments of this item (from its next even frame on), its AQoS
+        first measured on up to ``SEED_SEGMENTS`` n-frame segments of the frames kept."""
+        found = self.tracks.get(n)
+        if found is not None:
+            await found.seeded.wait()
+            return found
+        track = _Item(self.hub, self.name, self.fps, n, self.fap_quant, parent=self)
+        track.next_frame = self.next_frame + self.next_frame % 2  # even, as a segment's
+        track.seeded.clear()
+        self.tracks[n] = track
+        frames = list(self.history)
+        count = min(SEED_SEGMENTS, len(frames) // n)
+        frames = frames[len(frames) - count * n:]
+        try:
+            for k in range(count):
+                part = frames[k * n:(k + 1) * n]
+                _seg, aqos = await self.hub.submit(_encode_segment, -1, 0, part, self.fps, n,
+                                                   self.fap_quant, True)
+                if aqos is not None:
+                    track.aqos_parts.insert(k, aqos)
+                    track.measuring += 1
+            if track.aqos_parts:
+                track.measured.set()
+        finally:
+            track.seeded.set()
+        return track
+
     def wire(self, seg: _Segment, decision: _Decision, data: bytes, fps: float, frames: int,
              changed: bool, skipped: int) -> bytes:
         """The WebSocket frames that send a segment (its decision message first when
@@ -699,12 +807,14 @@ def live_items(app: web.Application) -> list[str]:
 
 
 def hub_stats(app: web.Application) -> dict[str, int]:
-    """Counters of the live hub: items, subscribers, segments encoded, cuts made."""
+    """Counters of the live hub: items, their tracks of longer segments, subscribers,
+    segments encoded, cuts made."""
     hub = _hub(app)
-    return {"items": len(hub.items),
-            "subscribers": sum(len(i.subscribers) for i in hub.items.values()),
-            "segments": sum(i.encoded for i in hub.items.values()),
-            "cuts": sum(len(i.cuts) for i in hub.items.values()),
+    tracks = [t for i in hub.items.values() for t in (i, *i.tracks.values())]
+    return {"items": len(hub.items), "tracks": len(tracks) - len(hub.items),
+            "subscribers": sum(len(t.subscribers) for t in tracks),
+            "segments": sum(t.encoded for t in tracks),
+            "cuts": sum(len(t.cuts) for t in tracks),
             "engine_cuts": hub.engine_cuts, "context_changes": hub.context_changes}
 
 
@@ -741,17 +851,21 @@ def publish(app: web.Application, name: str, fps: float, *,
     return LiveSource(_hub(app).open(name, fps, segment_frames, fap_quant))
 
 
-async def _segments(item: _Item, sub: _Subscriber) -> AsyncIterator[tuple]:
+async def _segments(sub: _Subscriber) -> AsyncIterator[tuple]:
     """(segment, decision, data, fps, frames, decision changed) for a subscriber, in order."""
     while True:
         seg = await sub.next()
         if seg is None:
             return
+        if sub.overlaps(seg):
+            sub.sending = False
+            continue
         decision = sub.decision
-        data, fps, frames = await item.cut(seg, decision)
+        data, fps, frames = await sub.item.cut(seg, decision)
         changed = decision is not sub.sent_decision
         sub.sent_decision = decision
         sub.sent += 1
+        sub.last_frame = seg.first_frame + seg.frames - 1
         sub.busy = True
         yield seg, decision, data, fps, frames, changed
         sub.busy = sub.sending = False
@@ -765,12 +879,12 @@ async def subscribe(app: web.Application, name: str, context: str | bytes
     sub = _Subscriber(item, context)
     item.subscribers.add(sub)
     try:
-        sub.decision = await item.decide(context)
-        async for seg, decision, data, fps, frames, _changed in _segments(item, sub):
+        sub.decided(*await item.choose(context))
+        async for seg, decision, data, fps, frames, _changed in _segments(sub):
             yield LiveSegment(seg.index, seg.first_frame, frames, fps, decision.summary, data,
                               item.fps)
     finally:
-        item.subscribers.discard(sub)
+        sub.item.subscribers.discard(sub)
 
 
 # ---------------------------------------------------------------------------- WebSockets
@@ -829,7 +943,7 @@ async def _subscriber_socket(request: web.Request) -> web.StreamResponse:
                 continue
             try:
                 source = _source_of(json.loads(msg.data))
-                sub.decision = await item.decide(source)
+                sub.decided(*await item.choose(source))
                 hub.context_changes += 1
             except (ValueError, FacecastError) as exc:
                 await ws.send_str(json.dumps({"type": "error", "error": _error_text(exc)}))
@@ -837,12 +951,12 @@ async def _subscriber_socket(request: web.Request) -> web.StreamResponse:
     reader = asyncio.ensure_future(receive())
     try:
         try:
-            sub.decision = await item.decide(profile)
+            sub.decided(*await item.choose(profile))
         except FacecastError as exc:
             await ws.send_str(json.dumps({"type": "error", "error": _error_text(exc)}))
             return ws
         transport = sub.transport = request.transport
-        async for seg, decision, data, fps, frames, changed in _segments(item, sub):
+        async for seg, decision, data, fps, frames, changed in _segments(sub):
             if ws.closed or transport is None or transport.is_closing():
                 break
             # busy from here to the next segment (_segments), while the socket drains
@@ -858,7 +972,7 @@ async def _subscriber_socket(request: web.Request) -> web.StreamResponse:
     except Exception:
         log.exception("live item %s: subscriber failed", name)
     finally:
-        item.subscribers.discard(sub)
+        sub.item.subscribers.discard(sub)
         reader.cancel()
         with contextlib.suppress(asyncio.CancelledError, Exception):
             await reader
