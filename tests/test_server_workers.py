@@ -397,3 +397,68 @@ def test_serve_refuses_bad_cache_options_in_one_line(tmp_path, capsys):
     assert main(["serve", "--root", str(root), "--threads", "0"]) == 2
     assert "--threads 0" in capsys.readouterr().err
     assert not list(tmp_path.glob("**/*.tmp"))
+
+
+def test_live_items_reach_every_worker(site):
+    """`serve --workers 2`: one worker owns the live items, the other relays, so a publisher
+    and its subscribers meet whichever worker the kernel hands each connection (12 new
+    subscriptions: without the relay, about half would find no such item)."""
+    from facecast.adaptation.live_client import Publisher, iter_live
+    from facecast.codec.fba.codings import decode_fba
+    from facecast.model.demo_animation import demo_animation
+
+    base = site[2]["w"]
+    url = f"{base}/live/relayed"
+    seq = demo_animation(2.4, 25.0)
+    publisher = Publisher(url, 25.0)
+    subs = [iter_live(url, "pc" if k % 2 else "phone-svg") for k in range(12)]
+    got: list[list] = [[] for _ in subs]
+    threads = [threading.Thread(target=lambda s=s, out=out: out.extend(s))
+               for s, out in zip(subs, got, strict=True)]
+    for t in threads:
+        t.start()
+
+    async def page_and_listings() -> tuple[list, list]:
+        async with aiohttp.ClientSession() as session:
+            listings = []
+            for _ in range(8):  # new connections: both workers answer
+                async with session.get(f"{base}/items",
+                                       headers={"Connection": "close"}) as r:
+                    listings.append([e["name"] for e in await r.json() if e.get("live")])
+            page = []  # the browser page's route (its first answer builds the player's rig)
+            async with session.ws_connect(f"{base.replace('http', 'ws')}/player/live/"
+                                          "relayed?profile=pc") as ws:
+                async for msg in ws:
+                    if msg.type == aiohttp.WSMsgType.TEXT:
+                        page.append(json.loads(msg.data))
+                        hello.set()  # the frames may start
+                        if page[-1]["type"] in ("segment", "end", "error"):
+                            break
+            return listings, page
+
+    hello = threading.Event()
+    listing_thread_result: dict = {}
+    lister = threading.Thread(target=lambda: listing_thread_result.update(
+        zip(("listings", "page"), asyncio.run(page_and_listings()), strict=True)))
+    lister.start()
+    assert hello.wait(120)
+    start = time.perf_counter()
+    for k in range(seq.n_frames):
+        time.sleep(max(0.0, start + k / 25.0 - time.perf_counter()))
+        publisher.send(seq.values[k], seq.mask[k], k, seq.visemes[k], seq.expressions[k])
+    publisher.close()
+    lister.join(60)
+    for t in threads:
+        t.join(60)
+    assert not any(t.is_alive() for t in threads)
+    assert all(listing == ["relayed"] for listing in listing_thread_result["listings"]), \
+        listing_thread_result
+    page = [m["type"] for m in listing_thread_result["page"]]
+    assert page[0] == "player" and "segment" in page, listing_thread_result["page"]
+    for segs in got:
+        assert segs and segs[-1].first_frame + segs[-1].frames * round(
+            25.0 / segs[-1].fps) == seq.n_frames
+        firsts = [s.first_frame for s in segs]
+        assert firsts == list(range(firsts[0], seq.n_frames, 2))
+        for s in segs:
+            assert decode_fba(s.data).n_frames == s.frames

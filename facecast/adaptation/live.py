@@ -35,15 +35,18 @@ import contextlib
 import json
 import logging
 import math
+import os
 import struct
 from collections import OrderedDict, deque
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
 from functools import cache
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from facecast.adaptation import live_relay
 from facecast.errors import FacecastError
 from facecast.extras import require
 
@@ -52,8 +55,8 @@ if TYPE_CHECKING:
 
 __all__ = ["AQOS_SEGMENTS", "DEFAULT_SEGMENT_FRAMES", "QUEUE_SEGMENTS", "BytePlan", "LiveError",
            "LiveSegment", "LiveSource", "UnknownLiveItem", "derive_plan", "engine_cut",
-           "frame_bytes", "frame_from_bytes", "hub_stats", "install", "live_aqos", "live_items",
-           "plan_key", "publish", "subscribe", "warm_up"]
+           "find_live_items", "frame_bytes", "frame_from_bytes", "hub_stats", "install",
+           "live_aqos", "live_items", "plan_key", "publish", "share", "subscribe", "warm_up"]
 
 log = logging.getLogger("facecast.live")
 
@@ -738,6 +741,8 @@ class _Hub:
         self.contexts: dict = {}
         self.sockets: set = set()
         self.warmed: asyncio.Future | None = None
+        self.relay: str | None = None  # the owner's socket, when another process owns
+        self.owner = None  # (lock descriptor, runner of the owner's socket) when this one does
         self.context_changes = 0  # context messages decided
         self.engine_cuts = 0  # cuts the engine made (the others copied by byte plans)
 
@@ -782,8 +787,12 @@ class _Hub:
     def item(self, name: str) -> _Item:
         found = self.items.get(name)
         if found is None or found.ended:
-            raise UnknownLiveItem(f"no live item called {name[:64]!r} is publishing")
+            raise UnknownLiveItem(_unknown(name))
         return found
+
+
+def _unknown(name: str) -> str:
+    return f"no live item called {name[:64]!r} is publishing"
 
 
 @cache
@@ -875,7 +884,12 @@ async def subscribe(app: web.Application, name: str, context: str | bytes
                     ) -> AsyncIterator[LiveSegment]:
     """The segments of a live item adapted to a context (a profile name or UED bytes), from
     the next segment on, until the source ends; UnknownLiveItem for an unknown item."""
-    item = _hub(app).item(name)
+    hub = _hub(app)
+    if hub.relay is not None:  # another process owns the live items
+        async for seg in _remote_subscribe(hub.relay, name, context):
+            yield seg
+        return
+    item = hub.item(name)
     sub = _Subscriber(item, context)
     item.subscribers.add(sub)
     try:
@@ -885,6 +899,83 @@ async def subscribe(app: web.Application, name: str, context: str | bytes
                               item.fps)
     finally:
         sub.item.subscribers.discard(sub)
+
+
+async def _remote_subscribe(socket_path: str, name: str, context: str | bytes
+                            ) -> AsyncIterator[LiveSegment]:
+    """``subscribe`` through the process owning the live items."""
+    from urllib.parse import quote
+
+    profile = context if isinstance(context, str) else "pc"
+    path_qs = f"/live/{quote(name, safe='')}?context={quote(profile, safe='')}"
+    first = None if isinstance(context, str) else json.dumps({"ued": context.decode()})
+    decision, head = {}, None
+    try:
+        async for message, data in live_relay.remote_messages(socket_path, path_qs, first):
+            if data is not None and head is not None:
+                yield LiveSegment(int(head["index"]), int(head["first_frame"]),
+                                  int(head["frames"]), float(head["fps"]), decision, data,
+                                  float(head["source_fps"]))
+                head = None
+            elif message is None:
+                continue
+            elif message.get("type") == "decision":
+                decision = dict(message["decision"])
+            elif message.get("type") == "segment":
+                head = message
+            elif message.get("type") == "error":
+                raise LiveError(str(message.get("error"))[:400])
+            elif message.get("type") == "end":
+                return
+    except LookupError:
+        raise UnknownLiveItem(_unknown(name)) from None
+
+
+async def find_live_items(app: web.Application) -> list[str]:
+    """The names of the live items publishing now, in this process or the one owning them."""
+    hub = _hub(app)
+    if hub.relay is None:
+        return live_items(app)
+    return sorted(e["name"] for e in await live_relay.remote_listing(hub.relay)
+                  if isinstance(e, dict) and isinstance(e.get("name"), str))
+
+
+def share(app: web.Application, folder: str | os.PathLike) -> None:
+    """Share the live items of the server processes that call this with one folder (made for
+    them): the first to start owns them, the others relay to it (``live_relay``)."""
+    web = require("aiohttp.web")
+
+    hub = _hub(app)
+
+    async def start(_app: web.Application) -> None:
+        fd = live_relay.claim(folder)
+        if fd is None:
+            hub.relay = str(Path(folder) / live_relay.SOCKET_NAME)
+            return
+        owner = web.Application()
+        owner[_hub_key()] = hub
+        owner.router.add_get("/live/{name}", _subscriber_socket)
+        owner.router.add_get("/live/{name}/publish", _publisher_socket)
+        owner.router.add_get("/live-items", _listing)
+        hub.owner = (fd, await live_relay.serve_owner(owner, folder))
+
+    async def stop(_app: web.Application) -> None:
+        if hub.owner is not None:
+            fd, runner = hub.owner
+            hub.owner = None
+            await runner.cleanup()
+            os.close(fd)
+
+    app.on_startup.append(start)
+    app.on_cleanup.append(stop)
+
+
+async def _listing(request: web.Request) -> web.StreamResponse:
+    web = require("aiohttp.web")
+
+    hub = _hub(request.app)
+    return web.json_response([item.listing() for item in hub.items.values()
+                              if not item.ended])
 
 
 # ---------------------------------------------------------------------------- WebSockets
@@ -920,10 +1011,6 @@ async def _subscriber_socket(request: web.Request) -> web.StreamResponse:
 
     hub = _hub(request.app)
     name = request.match_info["name"]
-    try:
-        item = hub.item(name)
-    except UnknownLiveItem as exc:
-        return web.json_response({"error": str(exc)}, status=404)
     if set(request.query) - {"context"} or len(request.query_string) > 512:
         return web.json_response({"error": "a live subscription takes only context=PROFILE"},
                                  status=400)
@@ -931,6 +1018,12 @@ async def _subscriber_socket(request: web.Request) -> web.StreamResponse:
     if profile is None or profile not in PROFILES:
         return web.json_response({"error": f"give context=PROFILE ({', '.join(PROFILES)}); "
                                   'send {"ued": "<xml...>"} then for a UED'}, status=400)
+    if hub.relay is not None:  # another process owns the live items
+        return await live_relay.pipe(request, hub.relay, _unknown(name))
+    try:
+        item = hub.item(name)
+    except UnknownLiveItem as exc:
+        return web.json_response({"error": str(exc)}, status=404)
     ws = web.WebSocketResponse(max_msg_size=256 * 1024, compress=False)
     await ws.prepare(request)
     hub.sockets.add(ws)
@@ -987,6 +1080,8 @@ async def _publisher_socket(request: web.Request) -> web.StreamResponse:
 
     hub = _hub(request.app)
     name = request.match_info["name"]
+    if hub.relay is not None:  # another process owns the live items
+        return await live_relay.pipe(request, hub.relay, _unknown(name))
     ws = web.WebSocketResponse(max_msg_size=64 * 1024, compress=False)
     await ws.prepare(request)
     hub.sockets.add(ws)
@@ -1056,10 +1151,13 @@ async def _with_live_items(request: web.Request, handler) -> web.StreamResponse:
         answer["routes"] = answer.get("routes", []) + ROUTES
         return web.json_response(answer)
     hub = _hub(request.app)
-    if not hub.items:
+    if hub.relay is not None:
+        live = await live_relay.remote_listing(hub.relay)
+    else:
+        live = [item.listing() for item in hub.items.values() if not item.ended]
+    if not live:
         return response
-    answer += [item.listing() for item in hub.items.values() if not item.ended]
-    return web.json_response(answer)
+    return web.json_response(answer + live)
 
 
 def install(app: web.Application, lock, valid_name: Callable[[str], bool],

@@ -336,7 +336,7 @@ async def _live(request: web.Request) -> web.StreamResponse:
 
     name = request.match_info["name"]
     profile = _live_profile(request)
-    if name not in live.live_items(request.app):
+    if name not in await live.find_live_items(request.app):
         raise server.HTTPProblem(404, f"no live item called {name[:64]!r}")
     player: _Player = request.app[_key()]
     ws = web.WebSocketResponse(heartbeat=30.0, max_msg_size=64 * 1024)

@@ -12,7 +12,9 @@ Each worker builds its own application after the fork (facecast.web.app.make_app
 main thread), so the rules of facecast.adaptation.server on stylesheets and threads hold in
 every process. The workers share what they adapt through the disk cache
 (facecast.adaptation.variant_cache): the given ``cache_dir``, or else a temporary folder
-shared by this server's workers and removed when it stops. The ready line is printed once:
+shared by this server's workers and removed when it stops. Live items live in one worker:
+the first to start owns them and the others relay to it through a folder of this server's
+(facecast.adaptation.live.share, live_relay). The ready line is printed once:
 when the master listens, or (own sockets) when the last of the first N workers does.
 SIGINT (Ctrl-C) and SIGTERM stop the master, which stops its workers (each finishing its
 requests within GRACE seconds).
@@ -66,6 +68,7 @@ def serve_workers(root: str | os.PathLike, host: str = "127.0.0.1", port: int = 
     temporary = None
     if cache_dir is None:
         temporary = cache_dir = tempfile.mkdtemp(prefix="facecast-variants-")
+    live_dir = tempfile.mkdtemp(prefix="facecast-live-")  # this server's workers' only
     holder = None
     try:
         if hasattr(socket, "SO_REUSEPORT"):
@@ -73,8 +76,9 @@ def serve_workers(root: str | os.PathLike, host: str = "127.0.0.1", port: int = 
             port = holder.getsockname()[1]
         _run(base.BaseApplication, Path(root), host, port, workers, on_ready, face,
              dict(limits, cache_dir=cache_dir), reuse_port=holder is not None,
-             header_timeout=header_timeout)
+             header_timeout=header_timeout, live_dir=live_dir)
     finally:
+        shutil.rmtree(live_dir, ignore_errors=True)
         if holder is not None:
             holder.close()
         if temporary is not None:
@@ -102,14 +106,16 @@ def _hold_port(host: str, port: int) -> socket.socket:
 
 def _run(base_class: type, root: Path, host: str, port: int, workers: int,
          on_ready: Callable[[str], None] | None, face: FaceModel | None, limits: dict, *,
-         reuse_port: bool, header_timeout: float) -> None:
+         reuse_port: bool, header_timeout: float, live_dir: str) -> None:
     async def build():
         """The worker's application and runner (in the worker, after the fork)."""
         from aiohttp import web
 
+        from facecast.adaptation import live
         from facecast.web.app import make_app
 
         app = make_app(root, face=face, **limits)
+        live.share(app, live_dir)  # one worker owns the live items, the others relay
         return web.AppRunner(app, handle_signals=False, keepalive_timeout=header_timeout,
                              shutdown_timeout=GRACE * 0.9)
 
