@@ -67,6 +67,15 @@ def publish_paced(url: str, seq: FapSequence, sent: list, segment: int) -> None:
             pub.send(seq.values[k], seq.mask[k], k, seq.visemes[k], seq.expressions[k])
 
 
+def subscribe_when_published(url: str, context: str):
+    """A subscription to a live item, once its publisher has opened it."""
+    while True:
+        try:
+            return iter_live(url, context)
+        except Exception:  # noqa: BLE001 - not publishing yet
+            time.sleep(0.05)
+
+
 def latency(base: str, seconds: float, segment: int) -> None:
     import threading
 
@@ -77,12 +86,7 @@ def latency(base: str, seconds: float, segment: int) -> None:
     decode_fba(encode_scalable(demo_animation(0.2))[0])
     thread = threading.Thread(target=publish_paced, args=(url, seq, sent, segment))
     thread.start()
-    while True:
-        try:
-            sub = iter_live(url, "pc")
-            break
-        except Exception:  # noqa: BLE001 - not publishing yet
-            time.sleep(0.05)
+    sub = subscribe_when_published(url, "pc")
     lat = []
     for seg in sub:
         frames = decode_fba(seg.data)
@@ -107,12 +111,7 @@ def thin_link(base: str, seconds: float) -> None:
     sent: list = []
     thread = threading.Thread(target=publish_paced, args=(url, seq, sent, 2))
     thread.start()
-    while True:
-        try:
-            sub = iter_live(url, "thin-link")
-            break
-        except Exception:  # noqa: BLE001 - not publishing yet
-            time.sleep(0.05)
+    sub = subscribe_when_published(url, "thin-link")
     segs, lat = [], []
     for seg in sub:
         frames = decode_fba(seg.data)
@@ -210,7 +209,8 @@ asyncio.run(main(sys.argv[1], int(sys.argv[2])))
 '''
 
 
-def capacity(base: str, counts: list[int], seconds: float, segment: int) -> None:
+def capacity(base: str, counts: list[int], seconds: float, segment: int,
+             processes: int = 2) -> None:
     import threading
 
     seq = demo_animation(seconds, FPS)
@@ -233,11 +233,18 @@ def capacity(base: str, counts: list[int], seconds: float, segment: int) -> None
         thread = threading.Thread(target=run_pub)
         thread.start()
         opened.wait(60)
-        client = subprocess.Popen([sys.executable, "-c", CLIENT, url.replace("http", "ws"),
-                                   str(n)], stdout=subprocess.PIPE, text=True)
-        client.stdout.readline()  # READY
+        shares = [n // processes + (k < n % processes) for k in range(processes)]
+        clients = [subprocess.Popen([sys.executable, "-c", CLIENT, url.replace("http", "ws"),
+                                     str(m)], stdout=subprocess.PIPE, text=True)
+                   for m in shares if m]
+        for client in clients:
+            client.stdout.readline()  # READY
         thread.join()
-        out = json.loads(client.communicate(timeout=120)[0])
+        out = {"skipped": [], "arrivals": []}
+        for client in clients:
+            part = json.loads(client.communicate(timeout=120)[0])
+            out["skipped"] += part["skipped"]
+            out["arrivals"] += part["arrivals"]
         total = seq.n_frames // segment
         got = [len(a) for a in out["arrivals"]]
         delays = [t - sent[min(i * segment + segment - 1, len(sent) - 1)]
@@ -254,7 +261,9 @@ def capacity(base: str, counts: list[int], seconds: float, segment: int) -> None
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0)
-    ap.add_argument("--subscribers", default="100,250,500")
+    ap.add_argument("--subscribers", default="100,250,500,750")
+    ap.add_argument("--client-processes", type=int, default=2,
+                    help="processes the subscribers are spread over (default 2)")
     ap.add_argument("--segment", type=int, default=live.DEFAULT_SEGMENT_FRAMES)
     args = ap.parse_args()
     print(f"bench_live  [{load()}, {os.cpu_count()} cores]")
@@ -268,9 +277,10 @@ def main() -> None:
         thin_link(base, max(args.seconds, 12.0))
         print("2. bit rate, demo animation (20 s):")
         bitrate()
-        print("3. concurrent subscribers, one server process, clients in another:")
+        print(f"3. concurrent subscribers, one server process, clients in "
+              f"{args.client_processes} others:")
         capacity(base, [int(x) for x in args.subscribers.split(",")], args.seconds,
-                 args.segment)
+                 args.segment, args.client_processes)
     finally:
         proc.terminate()
         proc.wait(30)
