@@ -96,12 +96,37 @@ class SurfaceIndex:
                                                 .reshape(len(points), k)])
         return reach, near
 
-    def closest(self, points: np.ndarray, candidates: int = CANDIDATES
+    def closest(self, points: np.ndarray, candidates: int = CANDIDATES, exact: bool = False
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For each point, the nearest point of the surface among its nearest proxies'
-        triangles: distance (k,), triangle (k,) and barycentric weights (k, 3)."""
+        triangles (with ``exact``, of the proven nearest triangle): distance (k,), triangle
+        (k,) and barycentric weights (k, 3)."""
         points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-        return _nearest_point(points, self.tri, self._near(points, candidates)[1])
+        reach, near = self._near(points, candidates)
+        dist, tri, bary = _nearest_point(points, self.tri, near)
+        if exact and near.shape[1] < self.tree.n:
+            open_, flat, ptr = self._in_reach(points, reach, dist)
+            if len(open_):
+                d2, t2, b2 = _ragged_point(points[open_], self.tri, flat, ptr)
+                better = d2 < dist[open_]
+                hit = open_[better]
+                dist[hit], tri[hit], bary[hit] = d2[better], t2[better], b2[better]
+        return dist, tri, bary
+
+    def _in_reach(self, points: np.ndarray, reach: np.ndarray, found: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The points whose nearest triangle is not proven (a triangle whose proxies are all
+        beyond the k-th nearest one may still be nearer, by at most the proxies' radius),
+        and every triangle in their reach (ragged: ``flat[ptr[i]:ptr[i + 1]]``)."""
+        open_ = np.flatnonzero(found > reach[:, -1] - self.radius)
+        if not len(open_):
+            return open_, np.zeros(0, np.int64), np.zeros(1, np.int64)
+        balls = self.tree.query_ball_point(points[open_], found[open_] + self.radius)
+        sizes = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(balls))
+        ptr = np.concatenate([[0], np.cumsum(sizes)])
+        flat = self.owners[np.fromiter((i for b in balls for i in b), dtype=np.int64,
+                                       count=int(ptr[-1]))]
+        return open_, flat, ptr
 
     def distance(self, points: np.ndarray, candidates: int = CANDIDATES,
                  exact: bool = False) -> np.ndarray:
@@ -111,16 +136,8 @@ class SurfaceIndex:
         reach, near = self._near(points, candidates)
         out = _nearest_distance(points, self.tri, near)
         if exact and near.shape[1] < self.tree.n:
-            # not proven nearest: a triangle whose proxies are all beyond the k-th nearest
-            # one may still be nearer, by at most the proxies' radius
-            open_ = np.flatnonzero(out > reach[:, -1] - self.radius)
+            open_, flat, ptr = self._in_reach(points, reach, out)
             if len(open_):
-                balls = self.tree.query_ball_point(points[open_], out[open_] + self.radius)
-                sizes = np.fromiter((len(b) for b in balls), dtype=np.int64,
-                                    count=len(balls))
-                ptr = np.concatenate([[0], np.cumsum(sizes)])
-                flat = self.owners[np.fromiter((i for b in balls for i in b), dtype=np.int64,
-                                               count=int(ptr[-1]))]
                 out[open_] = np.minimum(out[open_],
                                         _ragged_distance(points[open_], self.tri, flat, ptr))
         return out
@@ -290,6 +307,27 @@ def _nearest_point(points, tri, near):  # pragma: no cover
         best = np.inf
         for j in range(near.shape[1]):
             f = near[i, j]
+            d, u, v, w = _triangle_closest(points[i, 0], points[i, 1], points[i, 2], tri[f])
+            if d < best:
+                best = d
+                which[i] = f
+                bary[i, 0], bary[i, 1], bary[i, 2] = u, v, w
+        dist[i] = np.sqrt(best)
+    return dist, which, bary
+
+
+@njit(cache=True, nogil=True)
+def _ragged_point(points, tri, flat, ptr):  # pragma: no cover
+    """Nearest point of each point i among the triangles flat[ptr[i]:ptr[i + 1]]: distance,
+    triangle, weights."""
+    k = points.shape[0]
+    dist = np.empty(k)
+    which = np.zeros(k, np.int64)
+    bary = np.zeros((k, 3))
+    for i in range(k):
+        best = np.inf
+        for j in range(ptr[i], ptr[i + 1]):
+            f = flat[j]
             d, u, v, w = _triangle_closest(points[i, 0], points[i, 1], points[i, 2], tri[f])
             if d < best:
                 best = d

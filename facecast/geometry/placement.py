@@ -4,7 +4,7 @@ of a multiresolution face need only keep the same vertices, not their places).
 
     positions = place_level(vertices, faces, level_faces, owner, fixed, normals)
 
-Two stages, both on the finest mesh's own data:
+Stages, all on the finest mesh's own data:
 
 1. **Quadric placement.** Each level vertex gets the point that minimises its accumulated
    quadric: the Garland–Heckbert quadrics (face planes and border constraint planes, as the
@@ -19,6 +19,15 @@ Two stages, both on the finest mesh's own data:
    partners, with a weak pull toward the quadric placement (``FIT_ANCHOR``) that keeps every
    vertex defined.
 
+3. **Hausdorff guard** (``_guard``): the fit's farthest points taken back to the safer of the
+   quadric placement and in place.
+4. **Hausdorff pass** (``HAUSDORFF_ROUNDS`` rounds): the level's farthest points, both ways
+   (the finest mesh's vertices and samples to the level; a grid on every level triangle,
+   as fine as the finest mesh's edges, to the finest surface), are brought nearer: the
+   corners of their triangles move by a small linear programme (their ties' distances,
+   linearised, the largest plus the mean made least, each move bounded), and a round is
+   kept only if the farthest distance falls.
+
 Vertices whose triangles are all the finest mesh's own stay where they are. Then the rules
 every level keeps: feature points (``fixed``) stay exactly where they are;
 border vertices are put back on the finest mesh's outline (the nearest point on the border
@@ -30,15 +39,19 @@ all the way; border vertices all the way at once) until none does.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import scipy.sparse as sp
+from scipy.optimize import linprog
 from scipy.sparse.linalg import spsolve
 
 from facecast.geometry.distance import SurfaceIndex, sample_surface
 from facecast.geometry.quadrics import mesh_quadrics
 
 __all__ = ["EIGEN_FLOOR", "FIT_AGREE", "FIT_ANCHOR", "FIT_CANDIDATES", "FIT_PASSES", "FIT_SAMPLES",
-           "GUARD_ROUNDS", "PLACEMENTS",
+           "GUARD_ROUNDS", "HAUSDORFF_BAND", "HAUSDORFF_GRID", "HAUSDORFF_MEAN", "HAUSDORFF_ROUNDS",
+           "HAUSDORFF_SPACING", "HAUSDORFF_STEP", "HAUSDORFF_TIES", "PLACEMENTS",
            "place_level", "quadric_positions"]
 
 #: The placements a multiresolution face can be built with.
@@ -62,6 +75,23 @@ FIT_AGREE = 0.5
 #: back to their quadric placement, until no point is farther than the quadric placement's
 #: farthest.
 GUARD_ROUNDS = 6
+#: Rounds of the Hausdorff pass: the level's farthest points (either way) pulled nearer by
+#: moving the corners of their triangles, a round kept only if the farthest distance falls.
+HAUSDORFF_ROUNDS = 4
+#: The points the Hausdorff pass works on: farther than this share of the farthest one.
+HAUSDORFF_BAND = 0.8
+#: How far a vertex may move in one round of the Hausdorff pass, per coordinate, as a share
+#: of the level's farthest distance.
+HAUSDORFF_STEP = 0.5
+#: Weight of the mean of the pass's linearised distances against their largest.
+HAUSDORFF_MEAN = 1.0
+#: Ties at most in one round's linear programme: the farthest half of them, the rest spread
+#: evenly over the others.
+HAUSDORFF_TIES = 400
+#: Most steps of the grid of points the Hausdorff pass measures on each level triangle.
+HAUSDORFF_GRID = 12
+#: Spacing of that grid, in median edges of the finest mesh.
+HAUSDORFF_SPACING = 1.0
 #: A triangle smaller than this share of the squared size is taken as degenerate.
 _AREA_EPS = 1e-14
 
@@ -192,28 +222,68 @@ class _BothWays:
     """Points both ways between a level at positions x and the finest surface: the finest
     points ``targets`` and the level's vertices and samples, each with an upper bound of its
     distance to the other surface (its nearest proxies' triangles) made exact on demand, and
-    the level triangle it is nearest to or stands on."""
+    its tie: the level triangle and weights it is nearest to or stands on (``tri``,
+    ``bary``), and its partner on the finest surface (the target itself, or the level
+    point's nearest finest point, on finest triangle ``ftri``)."""
 
     def __init__(self, x: np.ndarray, level_faces: np.ndarray, finest: SurfaceIndex,
-                 targets: np.ndarray, samples: int, seed: int) -> None:
+                 targets: np.ndarray, samples: int, seed: int,
+                 target_tri: np.ndarray | None = None,
+                 on_level: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         self.level, self.finest, self.targets = SurfaceIndex(x, level_faces), finest, targets
-        d1, tri1, _ = self.level.closest(targets, FIT_CANDIDATES)
-        ltri, lbary = _on_level(x, level_faces, np.unique(level_faces), samples, seed)
+        d1, tri1, bary1 = self.level.closest(targets, FIT_CANDIDATES)
+        ltri, lbary = on_level or _on_level(x, level_faces, np.unique(level_faces), samples,
+                                            seed)
         self.lpoints = np.einsum("ij,ijk->ik", lbary, x[level_faces[ltri]])
-        d2 = finest.distance(self.lpoints, FIT_CANDIDATES)
+        d2, ftri, fbary = finest.closest(self.lpoints, FIT_CANDIDATES)
         self.d = np.concatenate([d1, d2])
         self.tri = np.concatenate([tri1, ltri])
+        self.bary = np.concatenate([bary1, lbary])
+        self.partner = np.concatenate([targets, self._on_finest(ftri, fbary)])
+        no_tri = np.full(len(targets), -1, np.int64) if target_tri is None else target_tri
+        self.ftri = np.concatenate([no_tri, ftri])
         self.exact = np.zeros(len(self.d), dtype=bool)
 
+    def moved(self, y: np.ndarray, level_faces: np.ndarray, changed: np.ndarray
+              ) -> _BothWays:
+        """The same points for the level at positions y, which differ from the present ones
+        at the vertices ``changed`` (a mask): only the points tied to a triangle with a
+        changed corner are measured again (every other point's distance can only have
+        fallen, as its triangle is where it was: its present value stays, an upper bound)."""
+        out = copy.copy(self)
+        for name in ("d", "tri", "bary", "partner", "ftri", "exact", "lpoints"):
+            setattr(out, name, getattr(self, name).copy())
+        out.level = SurfaceIndex(y, level_faces)
+        hit = np.flatnonzero(changed[level_faces[self.tri]].any(axis=1))
+        n1 = len(self.targets)
+        a, b = hit[hit < n1], hit[hit >= n1]
+        if len(a):
+            out.d[a], out.tri[a], out.bary[a] = out.level.closest(self.targets[a],
+                                                                  FIT_CANDIDATES)
+        if len(b):
+            out.lpoints[b - n1] = np.einsum("ij,ijk->ik", self.bary[b],
+                                            y[level_faces[self.tri[b]]])
+            out.d[b], out.ftri[b], fbary = self.finest.closest(out.lpoints[b - n1],
+                                                               FIT_CANDIDATES)
+            out.partner[b] = self._on_finest(out.ftri[b], fbary)
+        out.exact[hit] = False
+        return out
+
+    def _on_finest(self, ftri: np.ndarray, fbary: np.ndarray) -> np.ndarray:
+        return np.einsum("ij,ijk->ik", fbary, self.finest.tri[ftri])
+
     def make_exact(self, idx: np.ndarray) -> None:
-        """Proven distances for the points idx."""
+        """Proven distances (and ties) for the points idx."""
         idx = idx[~self.exact[idx]]
         n1 = len(self.targets)
         a, b = idx[idx < n1], idx[idx >= n1]
         if len(a):
-            self.d[a] = self.level.distance(self.targets[a], FIT_CANDIDATES, exact=True)
+            self.d[a], self.tri[a], self.bary[a] = self.level.closest(
+                self.targets[a], FIT_CANDIDATES, exact=True)
         if len(b):
-            self.d[b] = self.finest.distance(self.lpoints[b - n1], FIT_CANDIDATES, exact=True)
+            self.d[b], ftri, fbary = self.finest.closest(self.lpoints[b - n1],
+                                                         FIT_CANDIDATES, exact=True)
+            self.ftri[b], self.partner[b] = ftri, self._on_finest(ftri, fbary)
         self.exact[idx] = True
 
     def beyond(self, bound: float) -> np.ndarray:
@@ -252,6 +322,126 @@ def _guard(x: np.ndarray, placed: np.ndarray, x0: np.ndarray, level_faces: np.nd
         corners = np.unique(level_faces[ways.tri[far]])
         x[corners] = safe[corners]
     return safe.copy()
+
+
+def _pull_far(x: np.ndarray, ways: _BothWays, top: float, free: np.ndarray,
+              level_faces: np.ndarray, finest_normals: np.ndarray) -> np.ndarray:
+    """x with the corners of the level triangles its farthest points are tied to (farther
+    than ``HAUSDORFF_BAND`` of ``top``, either way) moved by one linear programme over the
+    ties of every triangle they are corners of (``HAUSDORFF_TIES`` at most), each tie's
+    distance linearised along it: the largest distance plus ``HAUSDORFF_MEAN`` times their
+    mean made least, each coordinate of a move within ``HAUSDORFF_STEP`` of ``top``."""
+    far = ways.beyond(HAUSDORFF_BAND * top)
+    active = np.zeros(len(x), dtype=bool)
+    active[level_faces[ways.tri[far]].ravel()] = True
+    active &= free
+    if not active.any():
+        return x
+    # every tie of the triangles that move (the far ones proven, the others' bounds will do)
+    rows = np.flatnonzero(active[level_faces[ways.tri]].any(axis=1))
+    tri = ways.tri[rows]
+    corners, bary, partner, d = level_faces[tri], ways.bary[rows], ways.partner[rows], \
+        ways.d[rows]
+    ftri = ways.ftri[rows]
+    ln = _unit_normals(x, level_faces)[tri]
+    agree = (ftri < 0) | (np.einsum("ij,ij->i", ln, finest_normals[np.maximum(ftri, 0)])
+                          > FIT_AGREE)
+    keep = np.flatnonzero(agree)
+    if len(keep) > HAUSDORFF_TIES:  # the farthest half, and the rest evenly spread
+        order = keep[np.argsort(-ways.d[rows][keep], kind="stable")]
+        half = HAUSDORFF_TIES // 2
+        rest = order[half:]
+        keep = np.sort(np.concatenate([order[:half], rest[np.linspace(
+            0, len(rest) - 1, HAUSDORFF_TIES - half).astype(np.int64)]]))
+    corners, bary, partner, d, ln = corners[keep], bary[keep], partner[keep], d[keep], \
+        ln[keep]
+    # each tie's distance, linearised: along the tie (level point - partner), or the level
+    # triangle's normal where the two touch
+    r = np.einsum("ij,ijk->ik", bary, x[corners]) - partner
+    length = np.linalg.norm(r, axis=1)
+    touch = length <= 1e-9 * max(top, 1e-300)
+    u = np.where(touch[:, None], ln, r / np.where(touch, 1.0, length)[:, None])
+    idx = np.flatnonzero(active)
+    col = np.full(len(x), -1, np.int64)
+    col[idx] = np.arange(len(idx))
+    moving = active[corners]
+    i, j = np.nonzero(moving)
+    vals = bary[i, j][:, None] * u[i]
+    g = sp.csr_matrix((vals.ravel(), (np.repeat(i, 3),
+                                      (3 * col[corners[i, j]])[:, None].repeat(3, 1).ravel()
+                                      + np.tile(np.arange(3), len(i)))),
+                      shape=(len(d), 3 * len(idx)))
+    # minimise t + HAUSDORFF_MEAN * mean(e) over the ties' linearised distances
+    # e >= |length + g . step|, each e <= t, each coordinate of a step within HAUSDORFF_STEP
+    # of top; variables: the steps, t, then e
+    k, n3 = len(d), 3 * len(idx)
+    g = sp.hstack([g, sp.csr_matrix((k, 1))]).tocsr()
+    eye = sp.identity(k, format="csr")
+    zeros = sp.csr_matrix((k, n3 + 1))
+    t_col = sp.csr_matrix((np.ones(k), (np.arange(k), np.full(k, n3))), shape=(k, n3 + 1))
+    a_ub = sp.vstack([sp.hstack([g, -eye]), sp.hstack([-g, -eye]),
+                      sp.hstack([zeros - t_col, eye])]).tocsr()
+    b_ub = np.concatenate([-length, length, np.zeros(k)])
+    cost = np.concatenate([np.zeros(n3), [1.0], np.full(k, HAUSDORFF_MEAN / k)])
+    reach = HAUSDORFF_STEP * top
+    bounds = [(-reach, reach)] * n3 + [(0, None)] * (k + 1)
+    res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
+    if res.status != 0:
+        return x
+    out = x.copy()
+    out[idx] += res.x[:n3].reshape(-1, 3)
+    return out
+
+
+def _median_edge(tri: np.ndarray) -> float:
+    """The median edge length of triangles (m, 3, 3)."""
+    return float(np.median(np.linalg.norm(tri - tri[:, [1, 2, 0]], axis=2)))
+
+
+def _grid_on_level(x: np.ndarray, level_faces: np.ndarray, spacing: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Points on the level as triangles and barycentric weights: on each triangle a
+    barycentric grid whose steps are at most ``spacing`` along its longest edge (at most
+    ``HAUSDORFF_GRID`` steps), corners and edges included."""
+    t = x[level_faces]
+    longest = np.linalg.norm(t - t[:, [1, 2, 0]], axis=2).max(axis=1)
+    steps = np.clip(np.ceil(longest / max(spacing, 1e-300)), 1, HAUSDORFF_GRID).astype(np.int64)
+    tris, barys = [], []
+    for n in np.unique(steps):
+        rows = np.flatnonzero(steps == n)
+        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+        keep = i + j <= n
+        u, v = i[keep] / n, j[keep] / n
+        b = np.stack([1.0 - u - v, u, v], axis=1)
+        tris.append(np.repeat(rows, len(b)))
+        barys.append(np.tile(b, (len(rows), 1)))
+    return np.concatenate(tris), np.concatenate(barys)
+
+
+def _hausdorff_pass(x: np.ndarray, finish, free: np.ndarray, level_faces: np.ndarray,
+                    finest: SurfaceIndex, finest_normals: np.ndarray, targets: np.ndarray,
+                    target_tri: np.ndarray, samples: int) -> np.ndarray:
+    """x with its farthest points (both ways) brought nearer, round after round
+    (``HAUSDORFF_ROUNDS``): a round is kept only if it lowers the level's farthest
+    distance (``finish``: the rules every placement keeps, applied after each move)."""
+    # the level's points: a grid on each triangle as fine as the finest mesh's edges, the
+    # same points of its triangles from round to round
+    on_level = _grid_on_level(x, level_faces, HAUSDORFF_SPACING * _median_edge(finest.tri))
+    ways = _BothWays(x, level_faces, finest, targets, samples, seed=31, target_tri=target_tri,
+                     on_level=on_level)
+    top = ways.farthest()
+    for _ in range(HAUSDORFF_ROUNDS):
+        moved = _pull_far(x, ways, top, free, level_faces, finest_normals)
+        for share in (1.0, 0.5):
+            y = finish(x + share * (moved - x))
+            new = ways.moved(y, level_faces, np.any(y != x, axis=1))
+            new_top = new.farthest()
+            if new_top < top:
+                break
+        else:
+            return x
+        x, ways, top = y, new, new_top
+    return x
 
 
 def _fit(x: np.ndarray, anchor: np.ndarray, free: np.ndarray, vertices: np.ndarray,
@@ -363,6 +553,12 @@ def place_level(vertices: np.ndarray, faces: np.ndarray, level_faces: np.ndarray
     if passes:
         x = _guard(x, placed, x0, level_faces, finest, targets, samples)
         x = _finish(x, x0, stay, lborder, vertices, edges, owner, level_faces, normals[:nl])
+        if HAUSDORFF_ROUNDS:
+            x = _hausdorff_pass(
+                x, lambda y: _finish(y, x0, stay, lborder, vertices, edges, owner,
+                                     level_faces, normals[:nl]),
+                ~stay, level_faces, finest, _unit_normals(vertices, faces), targets,
+                target_tri, samples)
     return x
 
 
