@@ -455,6 +455,37 @@ def test_placement_keeps_the_worst_distance_of_the_same_vertices_in_place(built,
             assert placed <= 1.1 * in_place, (mesh_name, level, placed, in_place)
 
 
+#: Each coarse level's Hausdorff and mean distance to the finest level (over the face's size,
+#: both ways, proven nearest triangles, 10,000 samples) before the Hausdorff pass of the
+#: placement (``placement.HAUSDORFF_ROUNDS`` = 0; measured on commit 33939d9), and the share
+#: of it the pass must reach: (Hausdorff, mean, share).
+BEFORE_THE_PASS = {("default", 0): (0.00627, 0.000645, 0.92),
+                   ("default", 1): (0.00318, 0.000130, 0.97),
+                   ("foreign", 0): (0.00486, 0.000473, 0.92)}
+
+
+@pytest.mark.parametrize("name", ["default", "foreign"])
+def test_hausdorff_pass_brings_the_farthest_points_nearer(built, name):
+    """The placed coarse levels' worst distance to the finest level (both ways, the whole
+    face) falls below what the same face reached before the Hausdorff pass (by 8 % on the
+    levels of fewest triangles, 3 % on the default face's middle one; the pass took it by
+    18, 11 and 26 %), while the mean distance stays within 5 % of what it was."""
+    _, _, _, sf = built(name)
+    fine = trimesh.util.concatenate([trimesh.Trimesh(m.vertices, m.faces, process=False)
+                                     for m in sf.face.meshes.values()])
+    size = float(np.linalg.norm(np.ptp(sf.face.bounds, axis=0)))
+    for level in range(sf.n_levels - 1):
+        hausdorff, mean, share = BEFORE_THE_PASS[name, level]
+        lf = sf.level(level)
+        soup = trimesh.util.concatenate([trimesh.Trimesh(m.vertices, m.faces, process=False)
+                                         for m in lf.meshes.values()])
+        m, h = symmetric_distance(np.asarray(soup.vertices), np.asarray(soup.faces),
+                                  np.asarray(fine.vertices), np.asarray(fine.faces),
+                                  count=10_000, exact=True)
+        assert h / size <= share * hausdorff, (level, h / size, hausdorff)
+        assert m / size <= 1.05 * mean, (level, m / size, mean)
+
+
 def test_bad_levels_are_refused():
     face = _foreign_model(ff.RINGS, ff.COLUMNS, ff.MOUTH_HALF_COLUMNS)
     for levels in ([], [0, 100], [2000, 1000], [1000, 1000], [1.5]):
