@@ -20,8 +20,9 @@ The vertices of every mesh are then reordered by collapse step and its triangles
 clusters (``clusters``); the FAT's coord indices follow the vertices, so ``ScalableFace.level``
 gives each level's FAT by prefix selection. With ``placement="optimal"`` (the default) each
 coarse level then gets positions of its own for its prefix vertices (``placement``: quadric
-placement and a least-squares fit to the finest surface, feature points fixed), and so do the
-survivors of the reduction to the finest level (against the input's surface).
+placement, a least-squares fit to the finest surface and a pass on its farthest points,
+feature points fixed), and so do the survivors of the reduction to the finest level (against
+the input's surface).
 ``errors[l]`` is the geometric error of level l: the larger of the mean distances from level
 to finest and from finest to level, over the face's size (bounding box diagonal).
 """
