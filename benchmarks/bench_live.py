@@ -247,15 +247,24 @@ def capacity(base: str, counts: list[int], seconds: float, segment: int,
             out["arrivals"] += part["arrivals"]
         total = seq.n_frames // segment
         got = [len(a) for a in out["arrivals"]]
-        delays = [t - sent[min(i * segment + segment - 1, len(sent) - 1)]
+        delays = [(i, t - sent[min(i * segment + segment - 1, len(sent) - 1)])
                   for arr in out["arrivals"] for i, t in arr]
-        d = np.array(delays) * 1000 if delays else np.array([np.nan])
+        d = np.array([x for _i, x in delays]) * 1000 if delays else np.array([np.nan])
+        steady = np.array([x for i, x in delays if i * segment >= FPS]) * 1000
+        if not len(steady):
+            steady = np.array([np.nan])
+        worst = np.array([max((x for i, x in delays if i == k), default=np.nan)
+                          for k in range(total)]) * 1000
         full = sum(g == total for g in got)
         skipped = sum(out["skipped"])
         ok = full == n and skipped == 0 and np.percentile(d, 99) < 200
         print(f"  {n:5d} subscribers: {full}/{n} got all {total} segments, {skipped} skipped, "
               f"delay median {np.median(d):.1f} ms p99 {np.percentile(d, 99):.1f} ms -> "
-              f"{'served' if ok else 'NOT served'} at 25 fps   [{load()}]")
+              f"{'served' if ok else 'NOT served'} at 25 fps; after the first second: median "
+              f"{np.median(steady):.1f} ms p99 {np.percentile(steady, 99):.1f} ms; the slowest "
+              f"segments (index: worst delay) "
+              + ", ".join(f"{k}: {worst[k]:.0f} ms" for k in np.argsort(-worst)[:4])
+              + f"   [{load()}]")
 
 
 def main() -> None:
