@@ -59,6 +59,14 @@ def _parser() -> argparse.ArgumentParser:
                    "the XML targets, bytes alone for the others; bytes or xml force one")
     p.add_argument("--no-generated", action="store_true",
                    help="skip the generated seeds (fuzz/seeds.py)")
+    p.add_argument("--campaign", type=Path, help="a long run kept in this folder (corpus, "
+                   "ledger.json, logs below DIR/TARGET/), resumed by a rerun: see fuzz/campaign.py")
+    p.add_argument("--total-runs", type=int, default=1_000_000, help="--campaign: the "
+                   "executions to reach, summed over its chunks (default 1,000,000)")
+    p.add_argument("--chunk-seconds", type=float, default=600.0, help="--campaign: fuzzing "
+                   "time of one chunk (default 600)")
+    p.add_argument("--chunk-runs", type=int, default=0, help="--campaign: at most this many "
+                   "executions in one chunk (default: no bound but the total)")
     return p
 
 
@@ -77,9 +85,30 @@ def main(argv: list[str]) -> int:
     if unknown:
         print(f"unknown target {unknown[0]!r}; try --list", file=sys.stderr)
         return 2
+    if args.campaign:
+        return campaign(args, names)
     if args.target == "all" or len(names) > 1:
         return run_all(args, names)
     return run_one(TARGETS[names[0]], args)
+
+
+def campaign(args, names: list[str]) -> int:
+    """Each target in turn toward the campaign's total (fuzz/campaign.py)."""
+    from fuzz.campaign import run_campaign
+
+    child = ["--rss-limit-mb", str(args.rss_limit_mb), "--mutator", args.mutator]
+    if args.seed:
+        child += ["--seed", str(args.seed)]
+    if args.shallow:
+        child.append("--shallow")
+    for s in args.seeds:
+        child += ["--seeds", str(s)]
+    codes = []
+    for name in names:  # a finding ends that target's turn, a stop (SIGTERM) every turn
+        codes.append(run_campaign(name, args, child))
+        if codes[-1] == 130:
+            break
+    return max(codes)
 
 
 # ------------------------------------------------------------------------------ one target

@@ -75,3 +75,36 @@ def test_a_c3d_parameter_section_ezc3d_chokes_on_is_refused_before_it_reads_it(c
     _, data = _case(Path(__file__).parent / "fuzz_cases" / f"{case}.hex")
     with pytest.raises(MarkerFileError, match=message):
         c3d_size_check(data, "case.c3d")
+
+
+@pytest.mark.parametrize("reader, number", [("read_trc", "6" + "8" * 108), ("read_csv", "1e19"),
+                                            ("read_csv", "-9.3e18")])
+def test_a_frame_number_past_the_integer_range_is_refused_with_its_line(reader, number):
+    """trc--frame-number-past-int64-overflow: a frame number of 109 digits in a TRC row made
+    numpy's integer array of frame numbers raise OverflowError (a traceback); the CSV reader
+    had the same path. A frame number beyond 2^53 is now a MarkerFileError naming its line."""
+    import numpy as np
+
+    from facecast.capture import readers
+    from facecast.capture.markers import MarkerData
+    from facecast.capture.readers import MarkerFileError
+    from facecast.capture.writers import csv_text, trc_text
+
+    data = MarkerData(("nose", "chin"), np.zeros((3, 2, 3)), 60.0, np.arange(1, 4), "case")
+    if reader == "read_trc":
+        lines = trc_text(data).splitlines()
+        row = lines[6].split("\t")
+        lines[6] = "\t".join([number, *row[1:]])
+        bad_line = 7
+    else:
+        lines = csv_text(data, delimiter=",").splitlines()  # "# units", header, rows
+        assert lines[1].startswith("Frame,")
+        lines[2] = ",".join([number, *lines[2].split(",")[1:]])
+        bad_line = 3
+    with pytest.raises(MarkerFileError, match="frame number .* out of range") as info:
+        getattr(readers, reader)("\n".join(lines).encode(), "case")
+    assert info.value.line == bad_line
+    # a frame number within range is still read as it is
+    lines_ok = "\n".join(lines).replace(number, "7", 1)
+    got = getattr(readers, reader)(lines_ok.encode(), "case")
+    assert 7 in got.frame_numbers

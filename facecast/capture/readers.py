@@ -50,6 +50,19 @@ def _numbers(fields: list[str], name: str, line: int) -> np.ndarray:
     return out
 
 
+#: the largest frame number taken (beyond it a float no longer holds every whole number, and
+#: the frame numbers' integer array would overflow)
+FRAME_LIMIT = 2 ** 53
+
+
+def _frame_number(value: float, name: str, line: int) -> float:
+    if not np.isfinite(value):
+        raise MarkerFileError("no frame number", name, line)
+    if abs(value) > FRAME_LIMIT:
+        raise MarkerFileError(f"frame number {value:g} out of range (at most 2^53)", name, line)
+    return value
+
+
 def _finish(names: list[str], rows: list[np.ndarray], frames: list[float], fps: float,
             scale: float, name: str, line: int) -> MarkerData:
     if not rows:
@@ -103,9 +116,7 @@ def read_trc(data: bytes, name: str, units: str | None = None) -> MarkerData:
             raise MarkerFileError(f"{len(fields)} columns, expected {width} (frame, time and "
                                   f"x y z of {len(names)} markers)", name, lineno)
         numbers = _numbers(fields, name, lineno)
-        if not np.isfinite(numbers[0]):
-            raise MarkerFileError("no frame number", name, lineno)
-        frames.append(numbers[0])
+        frames.append(_frame_number(numbers[0], name, lineno))
         rows.append(numbers[2:])
     return _finish(names, rows, frames, fps, scale, name, len(lines))
 
@@ -180,9 +191,7 @@ def read_csv(data: bytes, name: str, units: str | None = None, fps: float | None
         numbers = _numbers(fields, name, lineno)
         rows.append(numbers[order])
         if frame_col is not None:
-            if not np.isfinite(numbers[frame_col]):
-                raise MarkerFileError("no frame number", name, lineno)
-            frames.append(numbers[frame_col])
+            frames.append(_frame_number(numbers[frame_col], name, lineno))
         else:
             frames.append(len(frames))
         if time_col is not None:
