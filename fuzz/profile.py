@@ -52,7 +52,8 @@ def main(argv: list[str]) -> int:
     p.add_argument("--corpus", type=Path, action="append", default=[])
     p.add_argument("--mutants", type=int, default=20, help="variants of every seed (default 20)")
     p.add_argument("--instrument", action="store_true")
-    p.add_argument("--top", type=int, default=25)
+    p.add_argument("--top", type=int, default=25, help="rows of the profile (0: time only)")
+    p.add_argument("--sort", default="cumulative", help="pstats order (default cumulative)")
     p.add_argument("--max-len", type=int, default=0, help="cut every input to this length "
                    "(what libFuzzer's -max_len would allow)")
     args = p.parse_args(argv)
@@ -78,6 +79,15 @@ def main(argv: list[str]) -> int:
     entry = harness(target, run)
     for d in seeds:  # warm-up: compiled kernels, caches
         entry(d)
+    start = time.perf_counter()
+    for d in inputs:
+        entry(d)
+    plain = time.perf_counter() - start
+    print(f"{target.name}: {len(inputs) / plain:.0f} calls/s without the profiler "
+          f"({'instrumented' if args.instrument else 'not instrumented'}), "
+          f"{plain / len(inputs) * 1e3:.2f} ms a call")
+    if args.top <= 0:
+        return 0
     profile = cProfile.Profile()
     start = time.perf_counter()
     profile.enable()
@@ -89,7 +99,7 @@ def main(argv: list[str]) -> int:
     print(f"{target.name}: {len(inputs)} inputs ({len(seeds)} seeds and corpus files, sizes "
           f"{sizes[0]}..{sizes[-1]} bytes, median {sizes[len(sizes) // 2]}) in {took:.2f} s "
           f"under cProfile: {len(inputs) / took:.0f} calls/s")
-    pstats.Stats(profile, stream=sys.stdout).sort_stats("cumulative").print_stats(args.top)
+    pstats.Stats(profile, stream=sys.stdout).sort_stats(args.sort).print_stats(args.top)
     return 0
 
 

@@ -165,6 +165,11 @@ def run_one(target: Target, args) -> int:
     import atheris
 
     warnings.simplefilter("ignore")
+    # numba's parallel kernels (the CSV scanner of the bridge readers) on one thread: a fuzz
+    # process is one core's work, and starting the thread pool's work for every small input
+    # cost more than the kernel (livelink: 1,724 calls/s on one thread, 518 on two). The same
+    # compiled code runs; set NUMBA_NUM_THREADS to override.
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     work = scratch_dir(f"facecast-fuzz-{target.name}-")
     corpus = args.corpus or work / "corpus"
     corpus.mkdir(parents=True, exist_ok=True)

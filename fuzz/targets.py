@@ -227,8 +227,12 @@ def _bridge(module: str, parser: str, name: str) -> Callable[[], Harness]:
 
 
 TARGETS: dict[str, Target] = {t.name: t for t in (
+    # max_len 2,048: the shared fba/ folder holds the streams' expected .fap text too (up to
+    # 34 kB, which made libFuzzer's default bound 34 kB), while 2 kB hold the headers and at
+    # least two intra periods of every stream seed (the real ones run 30-50 bytes a frame, at
+    # most 25 frames an intra period, with plane start codes in one of them)
     Target("fba-arithmetic", "FBA decoder, predictive/arithmetic coding (decode_fba, "
-           "describe_fba)", _fba, 2.0, ("fba",)),
+           "describe_fba)", _fba, 2.0, ("fba",), max_len=2048),
     Target("fba-dct", "FBA decoder, DCT coding (decode_fba, describe_fba)", _fba, 2.0),
     Target("fba-scalable", "FBA scalable layout (scalable_units, decode_scalable)",
            _fba_scalable, 2.0),

@@ -50,9 +50,28 @@ def _elements(root: etree._Element) -> list[etree._Element]:
     return [e for e in root.iter() if isinstance(e.tag, str)]
 
 
-def _value(rng: random.Random, seen: list[str]) -> str:
+class _Seen:
+    """The attribute values and texts of a tree's elements, gathered on first use (a tree edit
+    that draws no value skips the walk over every element)."""
+
+    def __init__(self, elements: list[etree._Element]) -> None:
+        self.elements = elements
+        self.values: list[str] | None = None
+
+    def get(self) -> list[str]:
+        """The values, in document order (attributes first, then texts)."""
+        if self.values is None:
+            els = self.elements
+            self.values = [v for e in els for v in e.attrib.values()] + \
+                [e.text.strip() for e in els if e.text and e.text.strip()]
+        return self.values
+
+
+def _value(rng: random.Random, seen: _Seen | list[str]) -> str:
     """An edge case, or a number of the document nudged or scaled, or a value it holds."""
     pick = rng.random()
+    if isinstance(seen, _Seen):
+        seen = seen.get()
     if pick < 0.45 or not seen:
         return rng.choice(EDGE_VALUES)
     text = rng.choice(seen)
@@ -69,8 +88,7 @@ def _edit(root: etree._Element, kind: str, rng: random.Random) -> bool:
     """Apply one edit of ``kind`` to the tree; False when the tree offers no place for it."""
     elements = _elements(root)
     inner = elements[1:]
-    seen = [v for e in elements for v in e.attrib.values()] + \
-        [e.text.strip() for e in elements if e.text and e.text.strip()]
+    seen = _Seen(elements)  # the document's values, gathered only when a value is drawn
     if kind == "delete" and inner:
         victim = rng.choice(inner)
         victim.getparent().remove(victim)
