@@ -95,12 +95,16 @@ def run_campaign(name: str, args, child_args: list[str]) -> int:
         raise _Stop()
     signal.signal(signal.SIGTERM, stop)
 
+    ran = 0
     while True:
         ledger = read_ledger(folder)
         done = executions(ledger)
         if done >= args.total_runs:
             print(f"{name}: {done:,} executions of {args.total_runs:,}: reached", flush=True)
             return 0 if not open_findings(ledger) else 1
+        if args.max_chunks and ran >= args.max_chunks:
+            return 0
+        ran += 1
         runs = args.total_runs - done
         if args.chunk_runs > 0:
             runs = min(runs, args.chunk_runs)

@@ -67,6 +67,8 @@ def _parser() -> argparse.ArgumentParser:
                    "time of one chunk (default 600)")
     p.add_argument("--chunk-runs", type=int, default=0, help="--campaign: at most this many "
                    "executions in one chunk (default: no bound but the total)")
+    p.add_argument("--max-chunks", type=int, default=0, help="--campaign: run at most this "
+                   "many chunks of each target now (default: until the total)")
     return p
 
 

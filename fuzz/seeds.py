@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fuzz.support import data_setup, small_face
+from fuzz.support import data_setup, small_face, tiny_face
 
 Seeds = dict[str, bytes]
 
@@ -54,7 +54,7 @@ def _fap() -> Seeds:
 def _face_xml() -> Seeds:
     from facecast.codec.face_xml import face_to_xml
 
-    return {"face.xml": face_to_xml(small_face())}
+    return {"face.xml": face_to_xml(tiny_face())}
 
 
 def _face2d_xml() -> Seeds:
@@ -97,9 +97,8 @@ def _aqos() -> Seeds:
 def _mesh(suffix: str) -> Callable[[], Seeds]:
     def make() -> Seeds:
         from facecast.codec.mesh_files import save_meshes
-        from facecast.model.default_face import default_face
 
-        face = default_face(1000)
+        face = tiny_face()  # a coloured, textured skin and an eye
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / f"face{suffix}"
             save_meshes(list(face.meshes.values())[:2], path)

@@ -17,8 +17,9 @@ SETUP_ENV = "FACECAST_FUZZ_SETUP"
 
 @dataclass(frozen=True)
 class Setup:
-    """Small valid inputs in ``folder``: a 2D face written with its images, a .fdp and a
-    scalable .fba stream with their gBSDs and AQoS, and a Digital Item for both."""
+    """Small valid inputs in ``folder``: a 2D face of the tiny face written with its images,
+    its .fdp (three levels) and a scalable .fba stream with their gBSDs and AQoS, and a
+    Digital Item for both."""
 
     folder: Path
 
@@ -98,16 +99,73 @@ def _make(folder: Path) -> None:
     from facecast.player.face2d_io import write_face2d
 
     warnings.simplefilter("ignore")
-    face = small_face()
+    face = tiny_face()  # 11 kB of 2D face, 2.3 kB of .fdp (the 1,000-triangle face: 221, 19)
     (folder / "face2d").mkdir(exist_ok=True)
     write_face2d(build_face2d(face, 48, 48, supersample=2), folder / "face2d" / "face2d.xml")
-    fdp, units = write_fdp(scalable_face(face, [200, 500, 1000]))
+    fdp, units = write_fdp(scalable_face(face, [40, 80, 121]))
     (folder / "face.fdp").write_bytes(fdp)
     (folder / "face.gbsd.xml").write_bytes(fdp_gbsd(units, "face.fdp"))
     (folder / "face.aqos.xml").write_bytes(aqos_to_xml(mesh_aqos(fdp)))
-    fba, units = encode_scalable(demo_animation(seconds=1.6, fps=25.0), segment_frames=10)
+    fba, units = encode_scalable(demo_animation(seconds=0.8, fps=25.0), segment_frames=10)
     (folder / "anim.fba").write_bytes(fba)
     (folder / "anim.gbsd.xml").write_bytes(gbsd_bytes(units))
     (folder / "anim.aqos.xml").write_bytes(aqos_to_xml(compute_aqos(fba)))
     item = package_item(folder / "item.didl.xml", folder / "face.fdp", folder / "anim.fba")
     (folder / "item.didl.xml").write_bytes(item_to_xml(item))
+
+
+@functools.cache
+def tiny_face():
+    """A face of every part the face definition format holds, at a few kilobytes: a coloured,
+    textured skin (an icosahedron split once), two eyes, teeth, feature points on each, mesh
+    and transform tables (rotation, translation, scale), a high-level table, visemes and
+    expressions. The seeds of the text formats use it: a call on a 160 kB face spends its time
+    in the size, not in the structure."""
+    import numpy as np
+    import trimesh
+
+    from facecast.model.face_model import (
+        FaceDefMesh,
+        FaceDefTable,
+        FaceDefTransform,
+        FaceModel,
+        FeaturePointBinding,
+        Mesh,
+    )
+
+    rng = np.random.default_rng(7)
+    ball = trimesh.creation.icosphere(subdivisions=1)
+    eye = trimesh.creation.icosphere(subdivisions=0)
+    skin_v = np.round(ball.vertices * 0.1, 4)
+    skin = Mesh("skin", skin_v, ball.faces, colors=np.round(rng.random((len(skin_v), 3)), 3),
+                uv=np.round(rng.random((len(skin_v), 2)), 3), texture="skin.png")
+    left = Mesh("left_eye", np.round(eye.vertices * 0.012 + [0.03, 0.03, 0.08], 4), eye.faces)
+    right = Mesh("right_eye", np.round(eye.vertices * 0.012 + [-0.03, 0.03, 0.08], 4),
+                 eye.faces, colors=np.full((len(eye.vertices), 3), 0.25))
+    teeth = Mesh("upper_teeth", [[0, -0.03, 0.09], [0.01, -0.03, 0.09], [0, -0.035, 0.09]],
+                 [[0, 1, 2]])
+    points = {fp: FeaturePointBinding("skin", v) for fp, v in
+              (("2.1", 13), ("2.2", 4), ("3.1", 17), ("3.2", 16), ("8.3", 9), ("9.15", 18))}
+    points["3.5"] = FeaturePointBinding("left_eye", 5)
+    points["3.6"] = FeaturePointBinding("right_eye", 5)
+    points["9.8"] = FeaturePointBinding("upper_teeth", 2)
+    idx = np.arange(0, 42, 5)
+    tables = [
+        FaceDefTable(3, meshes=[FaceDefMesh("skin", [-500.0, 0.0, 300.0, 1000.0], idx,
+                                            np.round(rng.normal(size=(len(idx), 3, 3)), 3)
+                                            * 1e-5)],
+                     transforms=[FaceDefTransform("upper_teeth", "rotation",
+                                                  rotation=[1, 0, 0, 1e-5],
+                                                  center=[0, -0.02, 0.0])]),
+        FaceDefTable(19, transforms=[
+            FaceDefTransform("left_eye", "translation", translation=[0, -1e-5, 0]),
+            FaceDefTransform("right_eye", "scale", scale=[1e-4, 1e-4, 1e-4],
+                             center=[-0.03, 0.03, 0.08], rotation=[1, 0, 0, 0.0])],
+            origin="user"),
+        FaceDefTable(1, high_level_select=4, meshes=[
+            FaceDefMesh("skin", [0.0, 1.0], [5, 7], [[[0.1, 0.2, 0.0]], [[0.3, -0.1, 0.2]]])]),
+        FaceDefTable(2, high_level_select=6),
+    ]
+    return FaceModel([skin, left, right, teeth], points, tables,
+                     visemes={1: {3: 100.0, 4: -20.5}, 4: {12: 0.1}},
+                     expressions={1: {33: 0.5, 53: -7.0}}, name="tiny")

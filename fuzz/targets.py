@@ -237,8 +237,10 @@ TARGETS: dict[str, Target] = {t.name: t for t in (
     Target("fba-scalable", "FBA scalable layout (scalable_units, decode_scalable)",
            _fba_scalable, 2.0),
     Target("fap", ".fap text (parse_fap)", _fap, 2.0, ("fap/xface", "fba")),
-    Target("face-xml", "face definition XML (face_from_xml)", _face_xml, 3.0),
-    Target("face2d-xml", "2D face XML (face2d_from_xml)", _face2d_xml, 3.0),
+    # the face seeds are of the tiny face (8 and 11 kB, every part of the format); max_len 16 kB
+    # leaves room to repeat a mesh or a table
+    Target("face-xml", "face definition XML (face_from_xml)", _face_xml, 3.0, max_len=16384),
+    Target("face2d-xml", "2D face XML (face2d_from_xml)", _face2d_xml, 3.0, max_len=16384),
     Target("fdp", ".fdp stream (fdp_outline, decode_fdp)", _fdp, 2.0),
     Target("didl", "Digital Item (item_from_xml)", _didl, 2.0, structure="xml"),
     Target("gbsdtobin", "gBSD and gBSDtoBin (resolve_addresses, gbsd_to_bin)", _gbsdtobin, 2.0,

@@ -64,6 +64,15 @@ def test_a_rerun_at_the_total_adds_no_chunk_and_a_higher_total_resumes(campaign)
     assert f"{corpus} files found in {campaign / 'trc' / 'corpus'}" in log
 
 
+def test_max_chunks_bounds_one_invocation(campaign):
+    before = len(read_ledger(campaign / "trc")["chunks"])
+    one = _fuzz("trc", "--campaign", str(campaign), "--total-runs", "100000", "--chunk-runs",
+                "50", "--max-chunks", "1")
+    assert one.returncode == 0, one.stdout + one.stderr
+    chunks = read_ledger(campaign / "trc")["chunks"]
+    assert len(chunks) == before + 1 and chunks[-1]["executions"] == 50
+
+
 def test_the_report_sums_the_ledger(campaign, capsys):
     rows = {r["target"]: r for r in campaign_rows(campaign, 1_000_000)}
     ledger = read_ledger(campaign / "trc")
