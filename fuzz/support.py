@@ -53,9 +53,18 @@ class Setup:
         return self.read("item.didl.xml")
 
 
-def scratch_dir(prefix: str = "facecast-fuzz-") -> Path:
-    """A private temporary folder removed when the process ends."""
-    folder = Path(tempfile.mkdtemp(prefix=prefix))
+#: a memory-backed folder for the files a harness writes on every call (a write and a read on
+#: the disk-backed /tmp took 1.5 ms here, on /dev/shm 0.12 ms)
+RAM_DIR = Path("/dev/shm")
+
+
+def scratch_dir(prefix: str = "facecast-fuzz-", ram: bool = False) -> Path:
+    """A private temporary folder removed when the process ends (``ram``: in memory where the
+    system has a writable /dev/shm)."""
+    import os
+
+    where = str(RAM_DIR) if ram and RAM_DIR.is_dir() and os.access(RAM_DIR, os.W_OK) else None
+    folder = Path(tempfile.mkdtemp(prefix=prefix, dir=where))
     atexit.register(shutil.rmtree, folder, True)
     return folder
 

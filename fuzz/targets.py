@@ -138,7 +138,7 @@ def _mesh(suffix: str) -> Callable[[], Harness]:
 
         from facecast.codec.mesh_files import load_meshes
 
-        path = scratch_dir() / f"fuzz{suffix}"
+        path = scratch_dir(ram=True) / f"fuzz{suffix}"  # written on every call
 
         def run(data: bytes) -> None:
             path.write_bytes(data)
@@ -152,7 +152,7 @@ def _feature_points() -> Harness:
 
     from facecast.codec.feature_point_file import read_feature_points
 
-    path = scratch_dir() / "points.txt"
+    path = scratch_dir(ram=True) / "points.txt"  # written on every call
 
     def run(data: bytes) -> None:
         path.write_bytes(data)
