@@ -108,3 +108,26 @@ def test_a_frame_number_past_the_integer_range_is_refused_with_its_line(reader, 
     lines_ok = "\n".join(lines).replace(number, "7", 1)
     got = getattr(readers, reader)(lines_ok.encode(), "case")
     assert 7 in got.frame_numbers
+
+
+def test_an_openface_file_of_timestamps_alone_that_do_not_advance():
+    """openface--timestamp-without-frame-keyerror (tests/fuzz_cases/accepted/: a valid input
+    once fixed, so not among the refused cases): a header without its frame column and one
+    row: the reader fell back to the frame column for frame numbers, a KeyError (traceback).
+    One row is now one frame; several rows whose timestamps do not advance, with no frame
+    column, are refused naming the row's line."""
+    from facecast.interop.arkit import InteropFormatError
+    from facecast.interop.openface import parse_openface
+
+    path = Path(__file__).parent / "fuzz_cases" / "accepted" / \
+        "openface--timestamp-without-frame-keyerror.hex"
+    found = bytes.fromhex("".join(path.read_text().split()))
+    assert b"frame," not in found.split(b"\n")[0] and b"timestamp" in found
+    TARGETS["openface"].prepare()(found)  # read: no exception escapes
+    one = parse_openface(b"timestamp, success, AU01_r\n0.5, 1, 2.0\n", "one.csv")
+    assert list(one.frame_numbers) == [0]
+    with pytest.raises(InteropFormatError, match="does not advance") as info:
+        parse_openface(b"timestamp, success, AU01_r\n0.5, 1, 2.0\n0.5, 1, 3.0\n", "two.csv")
+    assert info.value.line == 3
+    two = parse_openface(b"timestamp, success, AU01_r\n0.0, 1, 2.0\n0.04, 1, 3.0\n", "ok.csv")
+    assert two.fps == 25.0 and list(two.frame_numbers) == [0, 1]

@@ -152,10 +152,17 @@ def parse_openface(data: bytes, path: str | os.PathLike = "<data>") -> FapSequen
         steps = np.diff(t)
         fps = frame_rate(float(np.median(steps[steps > 0])))
         frames = frames_at(t, fps)
-    else:
+    elif "frame" in col:
         fps = 30.0
         frames = (v[:, col["frame"]] - v[0, col["frame"]]).astype(np.int64) if n else \
             np.zeros(0, np.int64)
+    elif n > 1:  # timestamps alone, all the same: no frame rate, no frame numbers
+        raise InteropFormatError(f"row {rows[1] + 1}, column {col['timestamp'] + 1} "
+                                 "(timestamp): does not advance, and there is no frame column",
+                                 path, line_of(1))
+    else:
+        fps = 30.0
+        frames = np.zeros(n, np.int64)
     return FapSequence(np.where(mask, np.round(faps), 0.0), mask, fps,
                        Path(path).stem or "openface", frame_numbers=frames)
 
