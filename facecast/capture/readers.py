@@ -273,6 +273,7 @@ def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str, frames: int
                 label = data[at + 2:link][:32].decode("latin-1")
                 raise MarkerFileError(f"corrupt C3D file: parameter {label!r} has dimensions "
                                       f"{list(dims)}", name)
+        described = data[after] if after < end else 0
         if after < end:
             after += 1 + data[after]  # the description's length byte and text
         if after > end or offset < 0 or link + offset > end or \
@@ -282,6 +283,11 @@ def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str, frames: int
             raise MarkerFileError(f"corrupt C3D file: parameter record {label!r} runs past "
                                   f"{where}" if offset >= 0 else f"corrupt C3D file: parameter "
                                   f"record {label!r} links backwards ({offset})", name)
+        if described > 127:  # ezc3d reads the length as a signed byte: a negative length,
+            # which it allocates as gigabytes (-128) or crashes on (-1)
+            label = data[at + 2:link][:32].decode("latin-1")
+            raise MarkerFileError(f"corrupt C3D file: parameter record {label!r} has a "
+                                  f"description of {described} characters (at most 127)", name)
         if offset <= 0:
             return
         at = link + offset
