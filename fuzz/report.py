@@ -58,7 +58,8 @@ def campaign_rows(folder: Path, total: int) -> list[dict]:
                      "cpu_hours": cpu / 3600, "wall_hours": fuzzing / 3600, "execs_per_s": rate,
                      "cov": last.get("cov"), "ft": last.get("ft"),
                      "peak_rss_mb": max((c["peak_rss_mb"] or 0 for c in chunks), default=0),
-                     "findings": len(findings), "open": open_findings(ledger),
+                     "findings": len(findings), "all_findings": findings,
+                     "open": open_findings(ledger),
                      "fixed": ledger["fixed"], "reached": execs >= total,
                      "hours_left": max(0, total - execs) / rate / 3600 if rate else None})
     return rows
@@ -76,7 +77,10 @@ def campaign_table(folder: Path, total: int) -> str:
                    f"{r['cpu_hours']:.2f} | {r['execs_per_s']:,.0f} | {r['cov']} | {r['ft']} | "
                    f"{r['peak_rss_mb']} | {r['findings']} ({len(r['open'])}) | "
                    f"{'yes' if r['reached'] else 'no'} | {left} |")
-    return "\n".join(out)
+    notes = [f"- {r['target']}: `{a}`: " + (f"fixed: {r['fixed'][a]}" if a in r["fixed"]
+                                           else "**open**")
+             for r in campaign_rows(folder, total) for a in r["all_findings"]]
+    return "\n".join(out + ([""] + notes if notes else []))
 
 
 def main(argv: list[str]) -> int:
