@@ -133,3 +133,33 @@ def test_an_openface_file_of_timestamps_alone_that_do_not_advance():
     assert info.value.line == 3
     two = parse_openface(b"timestamp, success, AU01_r\n0.0, 1, 2.0\n0.04, 1, 3.0\n", "ok.csv")
     assert two.fps == 25.0 and list(two.frame_numbers) == [0, 1]
+
+
+def test_a_scalable_stream_announcing_more_frames_than_the_decoder_holds_is_refused():
+    """fba-scalable (long run): a header announcing 536,870,952 frames (its u32 count; frames
+    without units cost no byte) made decode_scalable ask numpy for 312 GiB: MemoryError, a
+    traceback. libFuzzer left no artifact (the process ended at the exception); the input is
+    the seed stream with that count. Past DECODE_FRAME_LIMIT it is a BitstreamError at the
+    count's offset; a stream at the limit's scale still decodes."""
+    import struct
+
+    from facecast.codec.fba import decode_scalable
+    from facecast.codec.fba.scalable import Header, encode_scalable
+    from facecast.codec.fba.scalable.layout import MAGIC
+    from facecast.codec.fba.scalable.reader import DECODE_FRAME_LIMIT
+    from facecast.errors import BitstreamError
+    from facecast.model.demo_animation import demo_animation
+
+    data, _ = encode_scalable(demo_animation(seconds=0.8, fps=25.0), segment_frames=10)
+    at = len(MAGIC) + 9  # version, n_layers, n_temporal (1 each), fps num/den, segment (2)
+    assert struct.unpack_from(">I", data, at)[0] == Header.parse(data).total_frames == 20
+    for total in (536_870_952, DECODE_FRAME_LIMIT + 1):
+        bomb = bytearray(data)
+        struct.pack_into(">I", bomb, at, total)
+        with pytest.raises(BitstreamError, match=f"announces {total:,} frames") as info:
+            TARGETS["fba-scalable"].prepare()(bytes(bomb))
+        assert info.value.offset == at
+    more = bytearray(data)
+    struct.pack_into(">I", more, at, 5000)  # frames past the units: decoded, not present
+    seq = decode_scalable(bytes(more))
+    assert seq.n_frames == 5000 and not seq.mask[20:].any()

@@ -29,6 +29,10 @@ from facecast.errors import BitstreamError
 from facecast.model.fap_sequence import FapSequence
 from facecast.mpeg4.faps import NUM_FAPS
 
+#: the most frames decode_scalable decodes (2 h 54 min at 25 fps, about 0.5 GB decoded):
+#: the header's u32 count would otherwise let a 50-byte stream ask for hundreds of gigabytes
+DECODE_FRAME_LIMIT = 1 << 18
+
 
 def read_layer_table(data: bytes, header: Header, path: str | os.PathLike | None = None
                      ) -> dict[int, Layer]:
@@ -55,6 +59,9 @@ def decode_scalable(data: bytes, path: str | os.PathLike | None = None) -> FapSe
     header.check(path)
     q, seg, total, n_temporal = (header.fap_quant, header.segment_frames, header.total_frames,
                                  header.n_temporal)
+    if total > DECODE_FRAME_LIMIT:  # frames without units cost no byte: a bomb, else
+        raise BitstreamError(f"the header announces {total:,} frames; the decoder holds at "
+                             f"most {DECODE_FRAME_LIMIT:,}", path, offset=Header.OFFSET + 9)
     layers = read_layer_table(data, header, path)
     at = layer_offset(header.n_layers)
     levels = np.zeros((total, N_CHANNELS), dtype=np.int64)
