@@ -62,6 +62,7 @@ def test_a_number_cut_after_its_exponent_sign_is_refused_with_its_line():
     ("c3d--count-without-a-value-segv", "parameter 'USED' has dimensions"),
     ("c3d--rotation-ratio-hang", "a RATIO of 62720 samples per frame"),
     ("c3d--description-length-negative-oom", "a description of 128 characters"),
+    ("c3d--point-used-past-the-file-segv", "POINT:USED 82 points over 12 frames"),
 ])
 def test_a_c3d_parameter_section_ezc3d_chokes_on_is_refused_before_it_reads_it(case, message):
     """Without the check ezc3d allocates gigabytes (the first two, 2.5 KB files), works for
@@ -70,8 +71,9 @@ def test_a_c3d_parameter_section_ezc3d_chokes_on_is_refused_before_it_reads_it(c
     linking past the end of the file) or crashes again (the sixth: ANALOG:USED with dimensions
     [0, 0], no value) or hangs (the seventh: ROTATION:RATIO 62720 for 12 frames: > 16 s and
     1.6 GB), or allocates again (the eighth, from the long run: a description length byte of
-    128, which ezc3d reads as -128: 2.3 GB); c3d_size_check walks the parameter records
-    first."""
+    128, which ezc3d reads as -128: 2.3 GB) or crashes again (the ninth: POINT:USED 82 where
+    the header says 4, so ezc3d reads a data section past the file, with a ROTATION data start
+    past it: SIGSEGV); c3d_size_check walks the parameter records first."""
     from facecast.capture.readers import MarkerFileError, c3d_size_check
 
     _, data = _case(Path(__file__).parent / "fuzz_cases" / f"{case}.hex")

@@ -231,6 +231,38 @@ def c3d_size_check(data: bytes, name: str) -> None:
         raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, its header describes "
                               f"{need}", name)
     _c3d_parameters_fit(data, (param - 1) * 512 + 4, order, name, frames)
+    used = _c3d_point_used(data, (param - 1) * 512 + 4, order)
+    if used is not None and used > points:  # ezc3d reads POINT:USED points a frame, not the
+        # header's: past the file it fails, or crashes (SIGSEGV) with other damage
+        need = (start - 1) * 512 + frames * (used * 4 + int(analog)) * word
+        if len(data) < need:
+            raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, POINT:USED {used} "
+                                  f"points over {frames} frames describe {need}", name)
+
+
+def _c3d_point_used(data: bytes, at: int, order: str) -> int | None:
+    """The value of POINT:USED in a parameter section already walked by
+    _c3d_parameters_fit (None when there is none)."""
+    groups: dict[int, bytes] = {}
+    end = len(data)
+    while at + 4 <= end:
+        length, group = (int(v) for v in np.frombuffer(data, np.int8, 2, at))
+        if length == 0:
+            return None
+        link = at + 2 + abs(length)
+        if link + 2 > end:
+            return None
+        label = data[at + 2:link].upper()
+        offset = int(np.frombuffer(data, np.dtype(f"{order}i2"), 1, link)[0])
+        if group < 0:
+            groups[-group] = label
+        elif groups.get(group) == b"POINT" and label == b"USED" and link + 8 <= end and \
+                data[link + 2] == 2 and data[link + 3] == 0:
+            return int(np.frombuffer(data, np.dtype(f"{order}u2"), 1, link + 4)[0])
+        if offset <= 0:
+            return None
+        at = link + offset
+    return None
 
 
 #: parameters ezc3d reads as one number: with no value at all it crashes (SIGSEGV)
