@@ -63,6 +63,7 @@ def test_a_number_cut_after_its_exponent_sign_is_refused_with_its_line():
     ("c3d--rotation-ratio-hang", "a RATIO of 62720 samples per frame"),
     ("c3d--description-length-negative-oom", "a description of 128 characters"),
     ("c3d--point-used-past-the-file-segv", "POINT:USED 82 points over 12 frames"),
+    ("c3d--last-frame-before-first-oom", "last frame 12 is before its first 256"),
 ])
 def test_a_c3d_parameter_section_ezc3d_chokes_on_is_refused_before_it_reads_it(case, message):
     """Without the check ezc3d allocates gigabytes (the first two, 2.5 KB files), works for
@@ -73,7 +74,9 @@ def test_a_c3d_parameter_section_ezc3d_chokes_on_is_refused_before_it_reads_it(c
     1.6 GB), or allocates again (the eighth, from the long run: a description length byte of
     128, which ezc3d reads as -128: 2.3 GB) or crashes again (the ninth: POINT:USED 82 where
     the header says 4, so ezc3d reads a data section past the file, with a ROTATION data start
-    past it: SIGSEGV); c3d_size_check walks the parameter records first."""
+    past it: SIGSEGV), or allocates again (the tenth, found by CI's own 2 s run of the c3d
+    harness: a header whose last frame, 12, is before its first, 256, without a POINT group:
+    2.1 GB); c3d_size_check walks the parameter records first."""
     from facecast.capture.readers import MarkerFileError, c3d_size_check
 
     _, data = _case(Path(__file__).parent / "fuzz_cases" / f"{case}.hex")

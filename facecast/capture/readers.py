@@ -223,6 +223,9 @@ def c3d_size_check(data: bytes, name: str) -> None:
     scale = float(np.frombuffer(data, np.dtype(f"{order}f4"), 1, 12)[0]) \
         if processor != 85 else -1.0
     start = int(np.frombuffer(data, np.dtype(f"{order}u2"), 1, 16)[0])
+    if int(last) + 1 < int(first):  # ezc3d takes last - first + 1 unsigned: gigabytes
+        raise MarkerFileError(f"corrupt C3D file: the header's last frame {last} is before its "
+                              f"first {first}", name)
     frames = max(int(last) - int(first) + 1, 0)
     word = 4 if scale < 0 else 2
     need = max((param - 1 + blocks) * 512, (start - 1) * 512
