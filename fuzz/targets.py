@@ -138,7 +138,7 @@ def _mesh(suffix: str) -> Callable[[], Harness]:
 
         from facecast.codec.mesh_files import load_meshes
 
-        path = scratch_dir() / f"fuzz{suffix}"
+        path = scratch_dir(ram=True) / f"fuzz{suffix}"  # written on every call
 
         def run(data: bytes) -> None:
             path.write_bytes(data)
@@ -152,7 +152,7 @@ def _feature_points() -> Harness:
 
     from facecast.codec.feature_point_file import read_feature_points
 
-    path = scratch_dir() / "points.txt"
+    path = scratch_dir(ram=True) / "points.txt"  # written on every call
 
     def run(data: bytes) -> None:
         path.write_bytes(data)
@@ -227,14 +227,20 @@ def _bridge(module: str, parser: str, name: str) -> Callable[[], Harness]:
 
 
 TARGETS: dict[str, Target] = {t.name: t for t in (
+    # max_len 2,048: the shared fba/ folder holds the streams' expected .fap text too (up to
+    # 34 kB, which made libFuzzer's default bound 34 kB), while 2 kB hold the headers and at
+    # least two intra periods of every stream seed (the real ones run 30-50 bytes a frame, at
+    # most 25 frames an intra period, with plane start codes in one of them)
     Target("fba-arithmetic", "FBA decoder, predictive/arithmetic coding (decode_fba, "
-           "describe_fba)", _fba, 2.0, ("fba",)),
+           "describe_fba)", _fba, 2.0, ("fba",), max_len=2048),
     Target("fba-dct", "FBA decoder, DCT coding (decode_fba, describe_fba)", _fba, 2.0),
     Target("fba-scalable", "FBA scalable layout (scalable_units, decode_scalable)",
            _fba_scalable, 2.0),
     Target("fap", ".fap text (parse_fap)", _fap, 2.0, ("fap/xface", "fba")),
-    Target("face-xml", "face definition XML (face_from_xml)", _face_xml, 3.0),
-    Target("face2d-xml", "2D face XML (face2d_from_xml)", _face2d_xml, 3.0),
+    # the face seeds are of the tiny face (8 and 11 kB, every part of the format); max_len 16 kB
+    # leaves room to repeat a mesh or a table
+    Target("face-xml", "face definition XML (face_from_xml)", _face_xml, 3.0, max_len=16384),
+    Target("face2d-xml", "2D face XML (face2d_from_xml)", _face2d_xml, 3.0, max_len=16384),
     Target("fdp", ".fdp stream (fdp_outline, decode_fdp)", _fdp, 2.0),
     Target("didl", "Digital Item (item_from_xml)", _didl, 2.0, structure="xml"),
     Target("gbsdtobin", "gBSD and gBSDtoBin (resolve_addresses, gbsd_to_bin)", _gbsdtobin, 2.0,

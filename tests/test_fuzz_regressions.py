@@ -61,6 +61,9 @@ def test_a_number_cut_after_its_exponent_sign_is_refused_with_its_line():
     ("c3d--record-link-past-the-file-oom", "runs past the end of the file"),
     ("c3d--count-without-a-value-segv", "parameter 'USED' has dimensions"),
     ("c3d--rotation-ratio-hang", "a RATIO of 62720 samples per frame"),
+    ("c3d--description-length-negative-oom", "a description of 128 characters"),
+    ("c3d--point-used-past-the-file-segv", "POINT:USED 82 points over 12 frames"),
+    ("c3d--last-frame-before-first-oom", "last frame 12 is before its first 256"),
 ])
 def test_a_c3d_parameter_section_ezc3d_chokes_on_is_refused_before_it_reads_it(case, message):
     """Without the check ezc3d allocates gigabytes (the first two, 2.5 KB files), works for
@@ -68,10 +71,100 @@ def test_a_c3d_parameter_section_ezc3d_chokes_on_is_refused_before_it_reads_it(c
     fourth: a text parameter without dimensions), or allocates again (the fifth: a group
     linking past the end of the file) or crashes again (the sixth: ANALOG:USED with dimensions
     [0, 0], no value) or hangs (the seventh: ROTATION:RATIO 62720 for 12 frames: > 16 s and
-    1.6 GB); c3d_size_check walks the parameter records
-    first."""
+    1.6 GB), or allocates again (the eighth, from the long run: a description length byte of
+    128, which ezc3d reads as -128: 2.3 GB) or crashes again (the ninth: POINT:USED 82 where
+    the header says 4, so ezc3d reads a data section past the file, with a ROTATION data start
+    past it: SIGSEGV), or allocates again (the tenth, found by CI's own 2 s run of the c3d
+    harness: a header whose last frame, 12, is before its first, 256, without a POINT group:
+    2.1 GB); c3d_size_check walks the parameter records first."""
     from facecast.capture.readers import MarkerFileError, c3d_size_check
 
     _, data = _case(Path(__file__).parent / "fuzz_cases" / f"{case}.hex")
     with pytest.raises(MarkerFileError, match=message):
         c3d_size_check(data, "case.c3d")
+
+
+@pytest.mark.parametrize("reader, number", [("read_trc", "6" + "8" * 108), ("read_csv", "1e19"),
+                                            ("read_csv", "-9.3e18")])
+def test_a_frame_number_past_the_integer_range_is_refused_with_its_line(reader, number):
+    """trc--frame-number-past-int64-overflow: a frame number of 109 digits in a TRC row made
+    numpy's integer array of frame numbers raise OverflowError (a traceback); the CSV reader
+    had the same path. A frame number beyond 2^53 is now a MarkerFileError naming its line."""
+    import numpy as np
+
+    from facecast.capture import readers
+    from facecast.capture.markers import MarkerData
+    from facecast.capture.readers import MarkerFileError
+    from facecast.capture.writers import csv_text, trc_text
+
+    data = MarkerData(("nose", "chin"), np.zeros((3, 2, 3)), 60.0, np.arange(1, 4), "case")
+    if reader == "read_trc":
+        lines = trc_text(data).splitlines()
+        row = lines[6].split("\t")
+        lines[6] = "\t".join([number, *row[1:]])
+        bad_line = 7
+    else:
+        lines = csv_text(data, delimiter=",").splitlines()  # "# units", header, rows
+        assert lines[1].startswith("Frame,")
+        lines[2] = ",".join([number, *lines[2].split(",")[1:]])
+        bad_line = 3
+    with pytest.raises(MarkerFileError, match="frame number .* out of range") as info:
+        getattr(readers, reader)("\n".join(lines).encode(), "case")
+    assert info.value.line == bad_line
+    # a frame number within range is still read as it is
+    lines_ok = "\n".join(lines).replace(number, "7", 1)
+    got = getattr(readers, reader)(lines_ok.encode(), "case")
+    assert 7 in got.frame_numbers
+
+
+def test_an_openface_file_of_timestamps_alone_that_do_not_advance():
+    """openface--timestamp-without-frame-keyerror (tests/fuzz_cases/accepted/: a valid input
+    once fixed, so not among the refused cases): a header without its frame column and one
+    row: the reader fell back to the frame column for frame numbers, a KeyError (traceback).
+    One row is now one frame; several rows whose timestamps do not advance, with no frame
+    column, are refused naming the row's line."""
+    from facecast.interop.arkit import InteropFormatError
+    from facecast.interop.openface import parse_openface
+
+    path = Path(__file__).parent / "fuzz_cases" / "accepted" / \
+        "openface--timestamp-without-frame-keyerror.hex"
+    found = bytes.fromhex("".join(path.read_text().split()))
+    assert b"frame," not in found.split(b"\n")[0] and b"timestamp" in found
+    TARGETS["openface"].prepare()(found)  # read: no exception escapes
+    one = parse_openface(b"timestamp, success, AU01_r\n0.5, 1, 2.0\n", "one.csv")
+    assert list(one.frame_numbers) == [0]
+    with pytest.raises(InteropFormatError, match="does not advance") as info:
+        parse_openface(b"timestamp, success, AU01_r\n0.5, 1, 2.0\n0.5, 1, 3.0\n", "two.csv")
+    assert info.value.line == 3
+    two = parse_openface(b"timestamp, success, AU01_r\n0.0, 1, 2.0\n0.04, 1, 3.0\n", "ok.csv")
+    assert two.fps == 25.0 and list(two.frame_numbers) == [0, 1]
+
+
+def test_a_scalable_stream_announcing_more_frames_than_the_decoder_holds_is_refused():
+    """fba-scalable (long run): a header announcing 536,870,952 frames (its u32 count; frames
+    without units cost no byte) made decode_scalable ask numpy for 312 GiB: MemoryError, a
+    traceback. libFuzzer left no artifact (the process ended at the exception); the input is
+    the seed stream with that count. Past DECODE_FRAME_LIMIT it is a BitstreamError at the
+    count's offset; a stream at the limit's scale still decodes."""
+    import struct
+
+    from facecast.codec.fba import decode_scalable
+    from facecast.codec.fba.scalable import Header, encode_scalable
+    from facecast.codec.fba.scalable.layout import MAGIC
+    from facecast.codec.fba.scalable.reader import DECODE_FRAME_LIMIT
+    from facecast.errors import BitstreamError
+    from facecast.model.demo_animation import demo_animation
+
+    data, _ = encode_scalable(demo_animation(seconds=0.8, fps=25.0), segment_frames=10)
+    at = len(MAGIC) + 9  # version, n_layers, n_temporal (1 each), fps num/den, segment (2)
+    assert struct.unpack_from(">I", data, at)[0] == Header.parse(data).total_frames == 20
+    for total in (536_870_952, DECODE_FRAME_LIMIT + 1):
+        bomb = bytearray(data)
+        struct.pack_into(">I", bomb, at, total)
+        with pytest.raises(BitstreamError, match=f"announces {total:,} frames") as info:
+            TARGETS["fba-scalable"].prepare()(bytes(bomb))
+        assert info.value.offset == at
+    more = bytearray(data)
+    struct.pack_into(">I", more, at, 5000)  # frames past the units: decoded, not present
+    seq = decode_scalable(bytes(more))
+    assert seq.n_frames == 5000 and not seq.mask[20:].any()

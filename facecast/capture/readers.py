@@ -50,6 +50,19 @@ def _numbers(fields: list[str], name: str, line: int) -> np.ndarray:
     return out
 
 
+#: the largest frame number taken (beyond it a float no longer holds every whole number, and
+#: the frame numbers' integer array would overflow)
+FRAME_LIMIT = 2 ** 53
+
+
+def _frame_number(value: float, name: str, line: int) -> float:
+    if not np.isfinite(value):
+        raise MarkerFileError("no frame number", name, line)
+    if abs(value) > FRAME_LIMIT:
+        raise MarkerFileError(f"frame number {value:g} out of range (at most 2^53)", name, line)
+    return value
+
+
 def _finish(names: list[str], rows: list[np.ndarray], frames: list[float], fps: float,
             scale: float, name: str, line: int) -> MarkerData:
     if not rows:
@@ -103,9 +116,7 @@ def read_trc(data: bytes, name: str, units: str | None = None) -> MarkerData:
             raise MarkerFileError(f"{len(fields)} columns, expected {width} (frame, time and "
                                   f"x y z of {len(names)} markers)", name, lineno)
         numbers = _numbers(fields, name, lineno)
-        if not np.isfinite(numbers[0]):
-            raise MarkerFileError("no frame number", name, lineno)
-        frames.append(numbers[0])
+        frames.append(_frame_number(numbers[0], name, lineno))
         rows.append(numbers[2:])
     return _finish(names, rows, frames, fps, scale, name, len(lines))
 
@@ -180,9 +191,7 @@ def read_csv(data: bytes, name: str, units: str | None = None, fps: float | None
         numbers = _numbers(fields, name, lineno)
         rows.append(numbers[order])
         if frame_col is not None:
-            if not np.isfinite(numbers[frame_col]):
-                raise MarkerFileError("no frame number", name, lineno)
-            frames.append(numbers[frame_col])
+            frames.append(_frame_number(numbers[frame_col], name, lineno))
         else:
             frames.append(len(frames))
         if time_col is not None:
@@ -214,6 +223,9 @@ def c3d_size_check(data: bytes, name: str) -> None:
     scale = float(np.frombuffer(data, np.dtype(f"{order}f4"), 1, 12)[0]) \
         if processor != 85 else -1.0
     start = int(np.frombuffer(data, np.dtype(f"{order}u2"), 1, 16)[0])
+    if int(last) + 1 < int(first):  # ezc3d takes last - first + 1 unsigned: gigabytes
+        raise MarkerFileError(f"corrupt C3D file: the header's last frame {last} is before its "
+                              f"first {first}", name)
     frames = max(int(last) - int(first) + 1, 0)
     word = 4 if scale < 0 else 2
     need = max((param - 1 + blocks) * 512, (start - 1) * 512
@@ -222,6 +234,38 @@ def c3d_size_check(data: bytes, name: str) -> None:
         raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, its header describes "
                               f"{need}", name)
     _c3d_parameters_fit(data, (param - 1) * 512 + 4, order, name, frames)
+    used = _c3d_point_used(data, (param - 1) * 512 + 4, order)
+    if used is not None and used > points:  # ezc3d reads POINT:USED points a frame, not the
+        # header's: past the file it fails, or crashes (SIGSEGV) with other damage
+        need = (start - 1) * 512 + frames * (used * 4 + int(analog)) * word
+        if len(data) < need:
+            raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, POINT:USED {used} "
+                                  f"points over {frames} frames describe {need}", name)
+
+
+def _c3d_point_used(data: bytes, at: int, order: str) -> int | None:
+    """The value of POINT:USED in a parameter section already walked by
+    _c3d_parameters_fit (None when there is none)."""
+    groups: dict[int, bytes] = {}
+    end = len(data)
+    while at + 4 <= end:
+        length, group = (int(v) for v in np.frombuffer(data, np.int8, 2, at))
+        if length == 0:
+            return None
+        link = at + 2 + abs(length)
+        if link + 2 > end:
+            return None
+        label = data[at + 2:link].upper()
+        offset = int(np.frombuffer(data, np.dtype(f"{order}i2"), 1, link)[0])
+        if group < 0:
+            groups[-group] = label
+        elif groups.get(group) == b"POINT" and label == b"USED" and link + 8 <= end and \
+                data[link + 2] == 2 and data[link + 3] == 0:
+            return int(np.frombuffer(data, np.dtype(f"{order}u2"), 1, link + 4)[0])
+        if offset <= 0:
+            return None
+        at = link + offset
+    return None
 
 
 #: parameters ezc3d reads as one number: with no value at all it crashes (SIGSEGV)
@@ -264,6 +308,7 @@ def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str, frames: int
                 label = data[at + 2:link][:32].decode("latin-1")
                 raise MarkerFileError(f"corrupt C3D file: parameter {label!r} has dimensions "
                                       f"{list(dims)}", name)
+        described = data[after] if after < end else 0
         if after < end:
             after += 1 + data[after]  # the description's length byte and text
         if after > end or offset < 0 or link + offset > end or \
@@ -273,6 +318,11 @@ def _c3d_parameters_fit(data: bytes, at: int, order: str, name: str, frames: int
             raise MarkerFileError(f"corrupt C3D file: parameter record {label!r} runs past "
                                   f"{where}" if offset >= 0 else f"corrupt C3D file: parameter "
                                   f"record {label!r} links backwards ({offset})", name)
+        if described > 127:  # ezc3d reads the length as a signed byte: a negative length,
+            # which it allocates as gigabytes (-128) or crashes on (-1)
+            label = data[at + 2:link][:32].decode("latin-1")
+            raise MarkerFileError(f"corrupt C3D file: parameter record {label!r} has a "
+                                  f"description of {described} characters (at most 127)", name)
         if offset <= 0:
             return
         at = link + offset
