@@ -285,7 +285,8 @@ def _cli(*args: str, **kw) -> subprocess.Popen:
 
 def test_capture_serial_publishes_and_fetch_live_leaves_a_valid_stream_when_killed(tmp_path):
     """The real CLI path: capture simulate (a socket device) -> capture serial --publish ->
-    the server -> fetch --live, killed mid-run: its .fba decodes whole, to the frames sent."""
+    the server -> fetch --live, killed mid-run: its .fba decodes whole, to the frames sent;
+    pc, phone-svg and thin-link subscribers each get the source reduced to their decision."""
     import socket
 
     from facecast.adaptation.server import make_app
@@ -318,6 +319,12 @@ def test_capture_serial_publishes_and_fetch_live_leaves_a_valid_stream_when_kill
                     break
                 except LiveClientError:
                     time.sleep(0.1)
+            others = {p: iter_live(url, p) for p in ("phone-svg", "thin-link")}
+            got: dict = {p: [] for p in others}
+            readers = [threading.Thread(target=lambda p=p: got[p].extend(others[p]))
+                       for p in others]
+            for t in readers:
+                t.start()
             segs = []
             for seg in sub:  # the source goes on meanwhile
                 segs.append(seg)
@@ -329,6 +336,8 @@ def test_capture_serial_publishes_and_fetch_live_leaves_a_valid_stream_when_kill
             segs += list(sub)
             cap_out = cap.communicate(timeout=60)
             assert cap.returncode == 0, cap_out
+            for t in readers:
+                t.join(60)
         finally:
             for p in (sim, cap, fetch):
                 if p.poll() is None:
@@ -336,6 +345,9 @@ def test_capture_serial_publishes_and_fetch_live_leaves_a_valid_stream_when_kill
                     p.wait(10)
     assert segs and [s.index for s in segs] == list(range(segs[0].index, segs[-1].index + 1))
     check_segments(segs, seq)
+    for profile, theirs in got.items():
+        assert theirs and theirs[0].decision != segs[0].decision, profile
+        check_segments(theirs, seq)
     assert out.exists(), fetch_out
     got = decode_fba(out.read_bytes())  # killed at any moment: a whole stream
     want = stored_path(seq, segs[0].decision)
