@@ -19,8 +19,8 @@ from scipy.spatial import cKDTree
 
 from facecast.jit import njit
 
-__all__ = ["CANDIDATES", "SAMPLES", "SurfaceIndex", "closest_points", "point_to_surface",
-           "sample_surface", "surface_distance", "symmetric_distance"]
+__all__ = ["CANDIDATES", "SAMPLES", "SurfaceIndex", "closest_points", "grid_weights",
+           "point_to_surface", "sample_surface", "surface_distance", "symmetric_distance"]
 
 #: Nearest proxy points whose triangles are tried first for each point.
 CANDIDATES = 16
@@ -48,6 +48,14 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int = SAMPLES
     return t[:, 0] + r1[:, None] * (t[:, 1] - t[:, 0]) + r2[:, None] * (t[:, 2] - t[:, 0])
 
 
+def grid_weights(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The barycentric weights (u, v) of the points of a triangle's grid of n steps per edge
+    (u + v <= 1, corners and edges included), the point being a + u (b - a) + v (c - a)."""
+    i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+    keep = i + j <= n
+    return i[keep] / n, j[keep] / n
+
+
 def _proxies(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """Points standing for the triangles in the search tree: a barycentric grid on each, fine
     enough that every point of a triangle lies within ``radius`` of one of its own."""
@@ -58,9 +66,7 @@ def _proxies(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     points, owners = [], []
     for n in np.unique(steps):
         rows = np.flatnonzero(steps == n)
-        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
-        keep = i + j <= n
-        u, v = i[keep] / n, j[keep] / n
+        u, v = grid_weights(int(n))
         t = tri[rows]
         grid = (t[:, None, 0] + u[None, :, None] * (t[:, None, 1] - t[:, None, 0])
                 + v[None, :, None] * (t[:, None, 2] - t[:, None, 0]))

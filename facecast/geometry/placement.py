@@ -46,7 +46,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 from scipy.sparse.linalg import spsolve
 
-from facecast.geometry.distance import SurfaceIndex, sample_surface
+from facecast.geometry.distance import SurfaceIndex, grid_weights, sample_surface
 from facecast.geometry.quadrics import mesh_quadrics
 
 __all__ = ["EIGEN_FLOOR", "FIT_AGREE", "FIT_ANCHOR", "FIT_CANDIDATES", "FIT_PASSES", "FIT_SAMPLES",
@@ -409,9 +409,7 @@ def _grid_on_level(x: np.ndarray, level_faces: np.ndarray, spacing: float
     tris, barys = [], []
     for n in np.unique(steps):
         rows = np.flatnonzero(steps == n)
-        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
-        keep = i + j <= n
-        u, v = i[keep] / n, j[keep] / n
+        u, v = grid_weights(int(n))
         b = np.stack([1.0 - u - v, u, v], axis=1)
         tris.append(np.repeat(rows, len(b)))
         barys.append(np.tile(b, (len(rows), 1)))
