@@ -124,7 +124,13 @@ def run():
                 with urllib.request.urlopen(f"http://127.0.0.1:{port}/items") as r:
                     out["listing"] = json.loads(r.read())
                 out["live_items"] = live.live_items(app)
-            if k == 60:  # the change (measured on 50 frames kept) is decided by now
+            if k == 50:  # the thin link's track of 50-frame segments starts here ...
+                for _ in range(600):
+                    if live.hub_stats(app)["longest_track"] >= 50:
+                        break
+                    time.sleep(0.05)
+            if k == 60:  # ... and the change (measured on 50 frames kept) is decided by now:
+                # the changer moves into that track mid-segment
                 for _ in range(600):
                     if live.hub_stats(app)["context_changes"]:
                         break
@@ -137,6 +143,7 @@ def run():
         loop.call_soon_threadsafe(source_done.set)
         out["slow"] = slow.result(60)
         out["after"] = live.live_items(app)
+        out["stats"] = live.hub_stats(app)
         out["skipped"] = {k: s.skipped for k, s in {**subs, "changer": changer,
                                                    "late": late}.items()}
         out["alive"] = [t.is_alive() for t in threads]
@@ -191,6 +198,12 @@ def test_a_context_change_applies_from_the_next_segment(run):
     assert max(s.first_frame for s in pc) < min(s.first_frame for s in thin)
     assert all(a.first_frame + a.frames * round(FPS / a.fps) <= b.first_frame
                for a, b in zip(segs, segs[1:], strict=False))
+    # ... and no frame lost: it moved into the track mid-segment, and got that segment's
+    # frames after the last it was sent (from an even frame), encoded for it alone
+    after = pc[-1].first_frame + pc[-1].frames
+    assert run["skipped"]["changer"] == 0
+    assert thin[0].first_frame == after + after % 2
+    assert thin[0].first_frame % 50 != 0 and run["stats"]["bridges"] >= 1
     check_segments(segs, run["seq"])
 
 

@@ -218,13 +218,15 @@ def live_aqos(parts: list) -> object:
 # ---------------------------------------------------------------------------- the hub
 @dataclass(frozen=True)
 class _Segment:
-    """A segment as encoded: the stream, its gBSD (an lxml element) and where it lies."""
+    """A segment as encoded: the stream, its gBSD (an lxml element), where it lies and the
+    frames it was encoded from (for a bridge: its tail, for a subscriber that moved into it)."""
 
     index: int
     first_frame: int
     frames: int
     data: bytes
     gbsd: object
+    source: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -250,7 +252,7 @@ def _encode_segment(index: int, first: int, frames: list, fps: float, segment_fr
     seq = FapSequence(values, mask, fps, "live", visemes=np.stack([f[2] for f in frames]),
                       expressions=np.stack([f[3] for f in frames]))
     data, units = encode_scalable(seq, fap_quant=fap_quant, segment_frames=segment_frames)
-    seg = _Segment(index, first, len(frames), data, gbsd_tree(units))
+    seg = _Segment(index, first, len(frames), data, gbsd_tree(units), tuple(frames))
     aqos = None
     if measure and mask.any():
         from facecast.adaptation.aqos import compute_aqos
@@ -414,12 +416,20 @@ class _Subscriber:
         self.decision = decision
 
     def overlaps(self, seg: _Segment) -> bool:
-        """Whether a segment starts at or before the last frame sent (after a track change);
+        """Whether a segment holds no frame after the last frame sent (after a track change);
         then it is skipped."""
-        if seg.first_frame > self.last_frame:
+        if seg.first_frame > self.last_frame or self.bridge_from(seg) is not None:
             return False
         self.skipped += 1
         return True
+
+    def bridge_from(self, seg: _Segment) -> int | None:
+        """The first frame of a segment to send, when it starts at or before the last frame
+        sent and goes on after it (after a track change mid-segment): its next even frame."""
+        if seg.first_frame > self.last_frame:
+            return None
+        start = self.last_frame + 1 + (self.last_frame + 1) % 2
+        return start if start < seg.first_frame + seg.frames else None
 
     def send_now(self, seg: _Segment) -> bool:
         """Write a segment to the subscriber's socket at once, if nothing is ahead of it, the
@@ -431,6 +441,8 @@ class _Subscriber:
             return False
         if self.overlaps(seg):
             return True
+        if self.bridge_from(seg) is not None:  # cut by its sender
+            return False
         decision = self.decision
         cut = self.item.cut_now(seg, decision)
         if cut is None:
@@ -632,7 +644,8 @@ class _Item:
              changed: bool, skipped: int) -> bytes:
         """The WebSocket frames that send a segment (its decision message first when
         ``changed``), built once per (segment, decision, skipped) for every socket."""
-        key = (seg.index, decision.key, id(decision) if changed else None, skipped)
+        key = (seg.index, seg.first_frame, decision.key, id(decision) if changed else None,
+               skipped)
         found = self.wires.get(key)
         if found is None:
             head = ws_frame(WS_TEXT, json.dumps(
@@ -709,6 +722,19 @@ class _Item:
         self.cuts[key] = fut
         return await asyncio.shield(fut)
 
+    async def bridge(self, seg: _Segment, start: int, decision: _Decision
+                     ) -> tuple[_Segment, tuple[bytes, float, int]]:
+        """A segment's frames from ``start`` on as a segment of their own, cut to a decision:
+        for a subscriber that moved into this track mid-segment (encoded once per move)."""
+        part = list(seg.source[start - seg.first_frame:])
+        tail, _aqos = await self.hub.submit(_encode_segment, seg.index, start, part, self.fps,
+                                            self.segment_frames, self.fap_quant, False)
+        cut, _plan = await self.hub.submit(_plan_cut, tail, self.aqos(), self.hub.ucd,
+                                           decision, self.hub.lock)
+        self.hub.engine_cuts += 1
+        self.hub.bridges += 1
+        return tail, (cut, *_cut_facts(cut))
+
     async def _engine_cut(self, seg: _Segment, decision: _Decision, layout: tuple
                           ) -> tuple[bytes, float, int]:
         cut, plan = await self.hub.submit(_plan_cut, seg, self.aqos(), self.hub.ucd, decision,
@@ -745,6 +771,7 @@ class _Hub:
         self.owner = None  # (lock descriptor, runner of the owner's socket) when this one does
         self.context_changes = 0  # context messages decided
         self.engine_cuts = 0  # cuts the engine made (the others copied by byte plans)
+        self.bridges = 0  # segments' tails encoded for subscribers that moved mid-segment
 
     async def warm_up(self) -> None:
         """Load the coding kernels once (the first publisher waits for it)."""
@@ -816,15 +843,17 @@ def live_items(app: web.Application) -> list[str]:
 
 
 def hub_stats(app: web.Application) -> dict[str, int]:
-    """Counters of the live hub: items, their tracks of longer segments, subscribers,
-    segments encoded, cuts made."""
+    """Counters of the live hub: items, their tracks of longer segments (and the longest's
+    segment length), subscribers, segments encoded, cuts made, bridges encoded."""
     hub = _hub(app)
     tracks = [t for i in hub.items.values() for t in (i, *i.tracks.values())]
     return {"items": len(hub.items), "tracks": len(tracks) - len(hub.items),
+            "longest_track": max((n for i in hub.items.values() for n in i.tracks), default=0),
             "subscribers": sum(len(t.subscribers) for t in tracks),
             "segments": sum(t.encoded for t in tracks),
             "cuts": sum(len(t.cuts) for t in tracks),
-            "engine_cuts": hub.engine_cuts, "context_changes": hub.context_changes}
+            "engine_cuts": hub.engine_cuts, "context_changes": hub.context_changes,
+            "bridges": hub.bridges}
 
 
 class LiveSource:
@@ -870,7 +899,11 @@ async def _segments(sub: _Subscriber) -> AsyncIterator[tuple]:
             sub.sending = False
             continue
         decision = sub.decision
-        data, fps, frames = await sub.item.cut(seg, decision)
+        start = sub.bridge_from(seg)
+        if start is None:
+            data, fps, frames = await sub.item.cut(seg, decision)
+        else:
+            seg, (data, fps, frames) = await sub.item.bridge(seg, start, decision)
         changed = decision is not sub.sent_decision
         sub.sent_decision = decision
         sub.sent += 1
