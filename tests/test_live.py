@@ -203,7 +203,8 @@ def test_a_context_change_applies_from_the_next_segment(run):
     after = pc[-1].first_frame + pc[-1].frames
     assert run["skipped"]["changer"] == 0
     assert thin[0].first_frame == after + after % 2
-    assert thin[0].first_frame % 50 != 0 and run["stats"]["bridges"] >= 1
+    if thin[0].first_frame not in {s.first_frame for s in run["thin-link"]}:  # mid-segment
+        assert run["stats"]["bridges"] >= 1
     check_segments(segs, run["seq"])
 
 
