@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+import threading
 from importlib import resources
 
 from lxml import etree
@@ -75,8 +76,28 @@ def _doctype_line(data: bytes) -> int | None:
     return None
 
 
+class _ThreadSchemas(threading.local):
+    """The XSDs compiled so far in a thread (an lxml schema keeps the error log of its last
+    validation, so it is never shared between threads)."""
+
+    def __init__(self) -> None:
+        self.compiled: dict[tuple[str, str], etree.XMLSchema] = {}
+
+
+_SCHEMAS = _ThreadSchemas()
+
+
 def load_schema(package: str, resource: str) -> etree.XMLSchema:
-    """Compile an XSD shipped as package data (a fresh object: schemas keep an error log)."""
+    """The compiled XSD shipped as package data (compiled once per thread)."""
+    key = (package, resource)
+    found = _SCHEMAS.compiled.get(key)
+    if found is None:
+        found = _SCHEMAS.compiled[key] = _compile_schema(package, resource)
+    return found
+
+
+def _compile_schema(package: str, resource: str) -> etree.XMLSchema:
+    """Compile an XSD shipped as package data (a new object)."""
     item = resources.files(package).joinpath(resource)
     with resources.as_file(item) as file:
         # The file's own location is the base URL, so xs:import of sibling XSDs resolves.

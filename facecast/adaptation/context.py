@@ -17,7 +17,6 @@ import os
 import threading
 from collections.abc import Mapping
 from dataclasses import dataclass
-from functools import cache
 from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -181,9 +180,9 @@ class Context:
 # loading
 
 
-@cache
 def ued_schema() -> etree.XMLSchema:
-    """The compiled ued.xsd (compiled once; validate through ``context_from_xml``)."""
+    """The compiled ued.xsd (compiled once per thread; validate through
+    ``context_from_xml``)."""
     return load_schema(_SCHEMA_PACKAGE, _SCHEMA_RESOURCE)
 
 

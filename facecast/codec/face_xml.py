@@ -64,7 +64,7 @@ _EXPECTED_ROOT = f'<FaceDefinition xmlns="{NAMESPACE}" version="{FORMAT_VERSION}
 
 
 def face_xml_schema() -> etree.XMLSchema:
-    """The compiled XSD of the face definition format (a new object on every call)."""
+    """The compiled XSD of the face definition format (compiled once per thread)."""
     return load_schema("facecast.schemas", _SCHEMA_RESOURCE)
 
 
