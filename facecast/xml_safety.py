@@ -7,12 +7,13 @@ import re
 import threading
 from importlib import resources
 
+import numpy as np
 from lxml import etree
 
 from facecast.errors import FileLocatedError
 
 __all__ = ["error_summary", "hardened_parser", "load_schema", "parse_xml_bytes", "schema_errors",
-           "validate"]
+           "validate", "xml_number", "xml_numbers"]
 
 _NAMESPACE_IN_MESSAGE = re.compile(r"\{[^{}]*\}")
 _MAX_REPORTED_ERRORS = 5
@@ -136,3 +137,32 @@ def error_summary(errors: list[tuple[int | None, str]], prefix: str, hint=lambda
     if len(errors) > _MAX_REPORTED_ERRORS:
         message += f" and {len(errors) - _MAX_REPORTED_ERRORS} more"
     return message
+
+
+def xml_numbers(el: etree._Element, name: str | None, path: str | os.PathLike | None = None,
+                error_cls: type[FileLocatedError] = FileLocatedError) -> np.ndarray | None:
+    """The numbers of an attribute (its element's text when ``name`` is None) as a float64
+    array, None when absent; ``error_cls`` at the element's line for a malformed one."""
+    text = el.text if name is None else el.get(name)
+    if text is None:
+        return None
+    try:  # (libxml2's schema check lets xs:double's dangling exponent, "1e", through)
+        return np.array([float(token) for token in text.split()], np.float64)
+    except ValueError:
+        where = f"<{etree.QName(el).localname}>" + ("" if name is None else f" {name}=")
+        raise error_cls(f"{where}{text.strip()[:40]!r} is not a number", path,
+                        el.sourceline) from None
+
+
+def xml_number(el: etree._Element, name: str | None, path: str | os.PathLike | None = None,
+               error_cls: type[FileLocatedError] = FileLocatedError) -> float | None:
+    """The one number of an attribute (its element's text when ``name`` is None), None when
+    absent; ``error_cls`` at the element's line for a malformed one or a list."""
+    values = xml_numbers(el, name, path, error_cls)
+    if values is None:
+        return None
+    if len(values) != 1:
+        where = f"<{etree.QName(el).localname}>" + ("" if name is None else f" {name}")
+        raise error_cls(f"{where} holds {len(values)} numbers; expected one", path,
+                        el.sourceline)
+    return float(values[0]) + 0.0  # -0 -> 0.0

@@ -168,3 +168,55 @@ def test_a_scalable_stream_announcing_more_frames_than_the_decoder_holds_is_refu
     struct.pack_into(">I", more, at, 5000)  # frames past the units: decoded, not present
     seq = decode_scalable(bytes(more))
     assert seq.n_frames == 5000 and not seq.mask[20:].any()
+
+
+def _face_xml_with(old: str, new: str) -> bytes:
+    from facecast.codec.face_xml import face_to_xml
+    from tests.test_face_xml import make_face
+
+    text = face_to_xml(make_face()).decode()
+    start = text.index(old)
+    end = text.index('"', start + len(old))
+    return (text[:start] + new + text[end:]).encode()
+
+
+def _ued_with(old: str, new: str) -> bytes:
+    from importlib import resources
+
+    text = resources.files("facecast.schemas").joinpath("ued", "thin-link.xml").read_text()
+    assert old in text
+    return text.replace(old, new, 1).encode()
+
+
+def _didl_with_choice(value: str) -> bytes:
+    from facecast.adaptation.didl import DigitalItem, ItemDecision, Stream, item_to_xml
+
+    item = DigitalItem("demo", (Stream("animation", "demo.fba", "application/x-fba"),),
+                       ItemDecision("pc", True, (("FPS", 25.0, ""),)))
+    return item_to_xml(item).replace(b'value="25"', f'value="{value}"'.encode())
+
+
+@pytest.mark.parametrize("make, read, token", [
+    (lambda: _face_xml_with('value="', 'value="0.5e'), "face", "0.5e"),
+    (lambda: _face_xml_with('ES="', 'ES="1e+'), "face", "1e+"),
+    (lambda: _ued_with('average="1200"', 'average="1200e"'), "ued", "1200e"),
+    (lambda: _didl_with_choice("25e-"), "didl", "25e-"),
+])
+def test_a_number_with_a_dangling_exponent_is_refused_with_its_line(make, read, token):
+    """face-xml, from the long run: rotation="1.0 0.0e 0.0 0.0" passes libxml2's check of
+    xs:double (it lets a dangling exponent through), and float() raised ValueError on it (a
+    traceback); the UED, the 2D face and the Digital Item read attributes the same way."""
+    from facecast.adaptation.context import ContextError, context_from_xml
+    from facecast.adaptation.didl import DigitalItemError, item_from_xml
+    from facecast.codec.face_xml import face_from_xml
+    from facecast.errors import FaceDefinitionError
+
+    data = make()
+    readers = {"face": (face_from_xml, FaceDefinitionError),
+               "ued": (context_from_xml, ContextError),
+               "didl": (item_from_xml, DigitalItemError)}
+    function, error = readers[read]
+    with pytest.raises(error, match=repr(token).replace("+", r"\+")) as info:
+        function(data, "bad.xml")
+    line = data[:data.index(token.encode())].count(b"\n") + 1
+    assert info.value.path == "bad.xml" and info.value.line == line

@@ -26,7 +26,13 @@ from lxml import etree
 
 from facecast.errors import FacecastError, FileLocatedError, OptionError
 from facecast.mpeg4.loa import REGIONS, region_number
-from facecast.xml_safety import error_summary, load_schema, parse_xml_bytes, schema_errors
+from facecast.xml_safety import (
+    error_summary,
+    load_schema,
+    parse_xml_bytes,
+    schema_errors,
+    xml_number,
+)
 
 __all__ = [
     "DIA_NS",
@@ -333,9 +339,8 @@ def _bool(text: str | None) -> bool:
     return text is not None and text.strip() in ("true", "1")
 
 
-def _number(element: etree._Element, attribute: str) -> float | None:
-    text = element.get(attribute)
-    return None if text is None else float(text.strip()) + 0.0  # -0 -> 0.0
+def _number(element: etree._Element, attribute: str, path) -> float | None:
+    return xml_number(element, attribute, path, ContextError)
 
 
 class _Reader:
@@ -417,7 +422,7 @@ class _Reader:
         mode = capability.xpath("dia:Mode[dia:Resolution]", namespaces=_NS)[0]
         resolution = mode.xpath("dia:Resolution", namespaces=_NS)[0]
         size = (int(resolution.get("horizontal")), int(resolution.get("vertical")))
-        return size, _number(mode, "refreshRate")
+        return size, _number(mode, "refreshRate", self.path)
 
     def _rendering(self, terminal: etree._Element | None
                    ) -> tuple[frozenset[str], int, float]:
@@ -431,7 +436,7 @@ class _Reader:
         capability = capabilities[0]
         modes = frozenset((capability.get("renderingModes") or "").split())
         level = capability.get("processingClass")
-        rate = _number(capability, "triangleRate")
+        rate = _number(capability, "triangleRate", self.path)
         return (modes, int(level) if level is not None else DEFAULT_PROCESSING_CLASS,
                 math.inf if rate is None else rate)
 
@@ -441,15 +446,15 @@ class _Reader:
             found = p.xpath("facecast:StartupDelay | dia:GraphicsPresentationPreferences"
                             "/facecast:StartupDelay", namespaces=_NS)
             if found:
-                return float(found[0].text.strip())
+                return xml_number(found[0], None, self.path, ContextError)
         return DEFAULT_STARTUP_DELAY
 
     def _power(self, terminal: etree._Element | None) -> tuple[bool, float | None]:
         power = self._typed(terminal, "TerminalCapability", DIA_NS, "PowerCharacteristicsType")
         if not power:
             return False, None
-        return _bool(power[0].get("runningOnBatteries")), _number(power[0],
-                                                                  "batteryTimeRemaining")
+        return (_bool(power[0].get("runningOnBatteries")),
+                _number(power[0], "batteryTimeRemaining", self.path))
 
     def _decoding(self, terminal: etree._Element | None) -> frozenset[str]:
         names = set()
@@ -471,8 +476,8 @@ class _Reader:
                                 "NetworkConditionType")
         max_capacity = min_guaranteed = None
         if capability:
-            max_capacity = _number(capability[0], "maxCapacity")
-            min_guaranteed = _number(capability[0], "minGuaranteed")
+            max_capacity = _number(capability[0], "maxCapacity", self.path)
+            min_guaranteed = _number(capability[0], "minGuaranteed", self.path)
             if (max_capacity is not None and min_guaranteed is not None
                     and min_guaranteed > max_capacity):
                 raise self._error(f"minGuaranteed ({min_guaranteed:g} bit/s) exceeds "
@@ -482,8 +487,9 @@ class _Reader:
             else []
         if available:
             element = available[0]
-            average = _number(element, "average")
-            low, high = _number(element, "minimum"), _number(element, "maximum")
+            average = _number(element, "average", self.path)
+            low = _number(element, "minimum", self.path)
+            high = _number(element, "maximum", self.path)
             figures = [(label, value) for label, value in
                        (("minimum", low), ("average", average), ("maximum", high))
                        if value is not None]
@@ -509,7 +515,7 @@ class _Reader:
         for element in graphics:
             found = element.xpath("dia:AnimationEmphasis", namespaces=_NS)
             if found:
-                emphasis = float(found[0].text.strip()) + 0.0
+                emphasis = xml_number(found[0], None, self.path, ContextError)
                 break
         regions: set[int] = set()
         for p in preferences:

@@ -22,7 +22,7 @@ from lxml import etree
 
 from facecast.codec.face_xml import reference_problem
 from facecast.errors import FileLocatedError
-from facecast.xml_safety import load_schema, parse_xml_bytes, schema_errors
+from facecast.xml_safety import load_schema, parse_xml_bytes, schema_errors, xml_number
 
 __all__ = ["DIDL_NS", "DIDL_SUFFIX", "FACECAST_DIDL_NS", "MIME_TYPES", "ROLES", "DigitalItem",
            "DigitalItemError", "ItemDecision", "Stream", "item_from_xml", "item_to_xml",
@@ -163,7 +163,8 @@ def item_from_xml(data: bytes, path: str | os.PathLike | None = None) -> Digital
                                "facecast:role=\"face\" or \"animation\")", path, item.sourceline)
     decision = None
     for el in item.iter(f"{_F}Decision"):
-        choices = tuple((c.get("pin"), float(c.get("value")), c.get("label") or "")
+        choices = tuple((c.get("pin"), xml_number(c, "value", path, DigitalItemError),
+                         c.get("label") or "")
                         for c in el.findall(f"{_F}Choice"))
         decision = ItemDecision(el.get("context"), el.get("feasible") in ("true", "1"),
                                 choices)

@@ -24,7 +24,7 @@ from facecast.model.face_model import (
 )
 from facecast.mpeg4.fapu import Fapu, fapu_from_points
 from facecast.mpeg4.visemes import EXPRESSION_SELECT_MAX, VISEME_SELECT_MAX
-from facecast.xml_safety import load_schema, parse_xml_bytes, schema_errors
+from facecast.xml_safety import load_schema, parse_xml_bytes, schema_errors, xml_number, xml_numbers
 
 __all__ = [
     "FACE_DEFINITION_SUFFIX",
@@ -586,7 +586,7 @@ class _Reader:
 
     def face_def_transform(self, el: etree._Element, fap: int) -> FaceDefTransform:
         """A FaceDefTransform entry."""
-        values = {name: None if el.get(name) is None else np.array(el.get(name).split(), float)
+        values = {name: xml_numbers(el, name, self.path, FaceDefinitionError)
                   for name in ("rotation", "translation", "scale", "center")}
         try:
             return FaceDefTransform(el.get("mesh"), el.get("field"), **values)
@@ -616,7 +616,8 @@ class _Reader:
         gel = self.root.find(_NS + group)
         if gel is None:
             return {}
-        return {int(iel.get("number")): {int(v.get("fapID")): float(v.get("value"))
+        return {int(iel.get("number")): {int(v.get("fapID")): xml_number(v, "value", self.path,
+                                                                          FaceDefinitionError)
                                           for v in iel.findall(_NS + "FAPValue")}
                 for iel in gel.findall(_NS + item)}
 
@@ -631,7 +632,8 @@ class _Reader:
             raise self.error(f"<FAPU> is stored, but the feature points cannot give FAPU "
                              f"({exc}); bind the feature points or remove <FAPU>", el) from None
         for name in _FAPU_FIELDS:
-            stored, actual = float(el.get(name)), float(getattr(derived, name))
+            stored = xml_number(el, name, self.path, FaceDefinitionError)
+            actual = float(getattr(derived, name))
             if not math.isclose(stored, actual, rel_tol=FAPU_RTOL, abs_tol=0.0):
                 raise self.error(f"<FAPU> {name}={stored!r} disagrees with the feature points, "
                                  f"which give {actual!r} (FAPU are derived from the feature "
@@ -650,11 +652,11 @@ class _Reader:
             meshes[mesh.name] = mesh
         points = self.feature_points(fdp, meshes)
         tables = [self.table(el, meshes) for el in fdp.findall(_NS + "FaceDefTables")]
+        visemes = self.high_level("Visemes", "Viseme")
+        expressions = self.high_level("Expressions", "Expression")
         try:
-            face = FaceModel(meshes.values(), points, tables,
-                             visemes=self.high_level("Visemes", "Viseme"),
-                             expressions=self.high_level("Expressions", "Expression"),
-                             name=self.root.get("name"))
+            face = FaceModel(meshes.values(), points, tables, visemes=visemes,
+                             expressions=expressions, name=self.root.get("name"))
         except FaceDefinitionError as exc:
             raise self.error(exc.message, self.root) from None
         self.check_fapu(fdp, face)

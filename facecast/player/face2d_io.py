@@ -32,6 +32,8 @@ from facecast.xml_safety import (
     parse_xml_bytes,
     schema_errors,
     validate,
+    xml_number,
+    xml_numbers,
 )
 
 __all__ = ["FACE2D_NAMESPACE", "FACE2D_VERSION", "face2d_from_xml", "face2d_to_xml",
@@ -187,10 +189,6 @@ def _read_png(file: Path, width: int, height: int, href: str, path, line) -> np.
     return np.ascontiguousarray(image[:, :, ::-1])
 
 
-def _vector(text: str) -> np.ndarray:
-    return np.array([float(t) for t in text.split()], dtype=np.float64)
-
-
 def face2d_from_xml(data: bytes, path: str | os.PathLike | None = None, *,
                     base_dir: str | os.PathLike | None = None) -> Face2D:
     """A Face2D from 2D face file bytes; its images are read from base_dir (default: path's
@@ -231,9 +229,14 @@ def face2d_from_xml(data: bytes, path: str | os.PathLike | None = None, *,
     proj = root.find(_NS + "Projection")
     if proj is not None:
         try:
-            camera = Camera(_vector(proj.get("eye")), _vector(proj.get("target")),
-                            _vector(proj.get("up")), float(proj.get("fovY")), width, height,
-                            float(proj.get("near")), float(proj.get("far")))
+            def number(name: str) -> float:
+                return xml_number(proj, name, path, FaceDefinitionError)
+
+            def vector(name: str) -> np.ndarray:
+                return xml_numbers(proj, name, path, FaceDefinitionError)
+
+            camera = Camera(vector("eye"), vector("target"), vector("up"), number("fovY"),
+                            width, height, number("near"), number("far"))
         except FacecastError as exc:
             raise FaceDefinitionError(f"<Projection>: {exc}", path, proj.sourceline) from None
     model = _inner_face(inner, path, base, offset)
