@@ -386,6 +386,45 @@ def test_hostile_decisions_are_refused_or_safe(stream):
                {"LOA_mouth": 1.0})
 
 
+@pytest.mark.parametrize("attribute, value, words", [
+    ("duration", "4.32e", "'4.32e' is not a number"),  # libxml2 lets the dangling exponent by
+    ("duration", "abc", "'abc' is not a number"),
+    ("duration", "-1", "finite number >= 0"),
+    ("fps", "inf", "finite number >= 0"),
+    ("frames", "1.5", "whole number"),
+    ("bytes", "12e3", "whole number"),
+])
+def test_the_described_streams_numbers_are_checked_with_their_line(stream, attribute, value,
+                                                                    words):
+    """An AQoS Description's frames, bytes, fps and duration (the adapt command divides by the
+    duration; the engine compares the bytes): a malformed one is refused at its line."""
+    from facecast.adaptation.decision import DecisionError
+
+    aqos_xml = stream[3]
+    root = etree.fromstring(aqos_xml)
+    desc = root.find("{urn:mpeg:mpeg21:2003:01-DIA-NS}Description")
+    assert desc.get(attribute) is not None
+    desc.set(attribute, value)
+    data = etree.tostring(root)
+    with pytest.raises(DecisionError, match=words) as info:
+        aqos_from_xml(data, "bad.aqos.xml")
+    line = etree.fromstring(data).find(desc.tag).sourceline
+    assert info.value.path == "bad.aqos.xml" and info.value.line == line
+
+
+def test_adapt_refuses_a_malformed_aqos_and_writes_nothing(stream, tmp_path):
+    from facecast.cli import main
+
+    _seq, data, gbsd, aqos_xml = stream
+    (tmp_path / "a.fba").write_bytes(data)
+    (tmp_path / "a.gbsd.xml").write_bytes(gbsd)
+    (tmp_path / "bad.aqos.xml").write_bytes(aqos_xml.replace(b'duration="', b'duration="x', 1))
+    code = main(["adapt", str(tmp_path / "a.fba"), "--gbsd", str(tmp_path / "a.gbsd.xml"),
+                 "--aqos", str(tmp_path / "bad.aqos.xml"), "--context", "pda", "-o",
+                 str(tmp_path / "out.fba"), "-q"])
+    assert code != 0 and not (tmp_path / "out.fba").exists()
+
+
 # ---------------------------------------------------------------------- --fps full / half
 def test_a_frame_rate_is_full_half_or_a_number(stream):
     from facecast.adaptation.engine import OverrideError, fixed_pins, parse_fps

@@ -22,13 +22,14 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
 from lxml import etree
 
 from facecast.errors import FileLocatedError
-from facecast.xml_safety import load_schema, parse_xml_bytes, schema_errors
+from facecast.xml_safety import load_schema, parse_xml_bytes, schema_errors, xml_number
 
 DIA_NS = "urn:mpeg:mpeg21:2003:01-DIA-NS"
 XSI_NS = "http://www.w3.org/2001/XMLSchema-instance"
@@ -438,7 +439,32 @@ def aqos_from_xml(data: bytes, path: str | os.PathLike | None = None) -> Aqos:
     if missing:
         raise DecisionError(f"output pins computed by no module: {', '.join(missing)}", path)
     attributes = {k: v for k, v in desc.attrib.items() if not k.startswith("{")}
+    _check_described(desc, attributes, path)
     return Aqos(pins, modules, attributes)
+
+
+#: The Description attributes facecast writes and reads (the stream described): integers, and
+#: numbers; others are kept as they are.
+_DESCRIBED_COUNTS = ("frames", "bytes")
+_DESCRIBED_NUMBERS = ("fps", "duration")
+_WHOLE = re.compile(r"[0-9]{1,18}")
+
+
+def _check_described(desc: etree._Element, attributes: dict[str, str], path) -> None:
+    """The described stream's frames and bytes are whole numbers, its fps and duration finite
+    non-negative numbers (an empty fps: unknown); else a DecisionError at the Description."""
+    for name in _DESCRIBED_COUNTS:
+        text = attributes.get(name)
+        if text is not None and not _WHOLE.fullmatch(text.strip()):
+            raise DecisionError(f"<Description> {name}={text[:40]!r}: expected a whole number",
+                                path, desc.sourceline)
+    for name in _DESCRIBED_NUMBERS:
+        if attributes.get(name, "").strip() == "":
+            continue
+        value = xml_number(desc, name, path, DecisionError)
+        if not (math.isfinite(value) and value >= 0):
+            raise DecisionError(f"<Description> {name}={attributes[name][:40]!r}: expected a "
+                                "finite number >= 0", path, desc.sourceline)
 
 
 def aqos_to_xml(aqos: Aqos) -> bytes:
