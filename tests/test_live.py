@@ -92,6 +92,7 @@ def run():
         publisher = Publisher(url, FPS)
         subs = {p: iter_live(url, p) for p in ("pc", "phone-svg", "thin-link")}
         changer = iter_live(url.replace("/live/", "/items/"), "pc")
+        changer2 = iter_live(url, "pc")  # changes at the same frame: shares the bridge
         got: dict = {}
 
         def read(key, sub, change_after=None):
@@ -103,6 +104,7 @@ def run():
 
         threads = [threading.Thread(target=read, args=(p, s)) for p, s in subs.items()]
         threads.append(threading.Thread(target=read, args=("changer", changer, 3)))
+        threads.append(threading.Thread(target=read, args=("changer2", changer2, 3)))
         source_done = asyncio.Event()
 
         async def slow_reader():  # in process: stops reading until the source has ended
@@ -144,8 +146,8 @@ def run():
         out["slow"] = slow.result(60)
         out["after"] = live.live_items(app)
         out["stats"] = live.hub_stats(app)
-        out["skipped"] = {k: s.skipped for k, s in {**subs, "changer": changer,
-                                                   "late": late}.items()}
+        watchers = {**subs, "changer": changer, "changer2": changer2, "late": late}
+        out["skipped"] = {k: s.skipped for k, s in watchers.items()}
         out["alive"] = [t.is_alive() for t in threads]
     out.update(got)
     return out
@@ -184,8 +186,9 @@ def test_a_late_joiner_starts_at_a_segment_boundary_with_a_whole_stream(run):
     check_segments(segs[:1], run["seq"])  # its first segment decodes alone: intra values
 
 
-def test_a_context_change_applies_from_the_next_segment(run):
-    segs = run["changer"]
+@pytest.mark.parametrize("who", ["changer", "changer2"])
+def test_a_context_change_applies_from_the_next_segment(run, who):
+    segs = run[who]
     from facecast.codec.fba.scalable import Header
 
     pc = [s for s in segs if s.decision == run["pc"][0].decision]
@@ -201,11 +204,21 @@ def test_a_context_change_applies_from_the_next_segment(run):
     # ... and no frame lost: it moved into the track mid-segment, and got that segment's
     # frames after the last it was sent (from an even frame), encoded for it alone
     after = pc[-1].first_frame + pc[-1].frames
-    assert run["skipped"]["changer"] == 0
+    assert run["skipped"][who] == 0
     assert thin[0].first_frame == after + after % 2
-    if thin[0].first_frame not in {s.first_frame for s in run["thin-link"]}:  # mid-segment
-        assert run["stats"]["bridges"] >= 1
     check_segments(segs, run["seq"])
+
+
+def test_subscribers_moving_in_mid_segment_at_one_frame_share_one_bridge(run):
+    """The changers' first segments on the new track that are not the track's own are
+    bridges: one per frame they start at, however many subscribers moved in there."""
+    own = {s.first_frame for s in run["thin-link"]}
+    starts = set()
+    for who in ("changer", "changer2"):
+        moved = [s for s in run[who] if s.decision != run["pc"][0].decision]
+        if moved and moved[0].first_frame not in own:
+            starts.add(moved[0].first_frame)
+    assert run["stats"]["bridges"] == len(starts)
 
 
 def test_a_reader_that_stops_skips_segments_and_stalls_no_one(run):

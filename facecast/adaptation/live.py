@@ -492,6 +492,8 @@ class _Item:
         self.cuts: OrderedDict[tuple, object] = OrderedDict()  # (segment, decision) -> cut
         self.plans: dict[tuple, BytePlan] = {}  # (layout, decision) -> byte plan
         self.wires: OrderedDict[tuple, bytes] = OrderedDict()  # -> WebSocket frames
+        self.bridges: OrderedDict[tuple, asyncio.Future] = OrderedDict()  # (segment, start,
+        # decision) -> a segment's tail for the subscribers that moved in at that frame
         self.decisions: dict[tuple, asyncio.Future] = {}  # (context, AQoS measured) -> decision
         self.tracks: dict[int, _Item] = {}  # segment length -> a track of longer segments
         self.history: deque = deque(maxlen=HISTORY_FRAMES)  # the last frames (no track's)
@@ -725,7 +727,18 @@ class _Item:
     async def bridge(self, seg: _Segment, start: int, decision: _Decision
                      ) -> tuple[_Segment, tuple[bytes, float, int]]:
         """A segment's frames from ``start`` on as a segment of their own, cut to a decision:
-        for a subscriber that moved into this track mid-segment (encoded once per move)."""
+        for a subscriber that moved into this track mid-segment (made once per segment, start
+        and decision, however many subscribers moved at that frame)."""
+        key = (seg.index, start, decision.key)
+        found = self.bridges.get(key)
+        if found is None:
+            found = self.bridges[key] = asyncio.ensure_future(self._bridge(seg, start, decision))
+            while len(self.bridges) > KEEP_SEGMENTS:
+                self.bridges.popitem(last=False)
+        return await asyncio.shield(found)
+
+    async def _bridge(self, seg: _Segment, start: int, decision: _Decision
+                      ) -> tuple[_Segment, tuple[bytes, float, int]]:
         part = list(seg.source[start - seg.first_frame:])
         tail, _aqos = await self.hub.submit(_encode_segment, seg.index, start, part, self.fps,
                                             self.segment_frames, self.fap_quant, False)
