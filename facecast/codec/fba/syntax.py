@@ -206,20 +206,25 @@ def write_intra_fields(w: BitWriter, fap_quant: int, mask: np.ndarray, coding_ty
     w.write(coding_type, 1)
 
 
+#: Per FAP group: (first FAP index, FAPs, the names of its mask fields in errors, the bit
+#: weights of its explicit mask, most significant first).
+_MASK_GROUPS = tuple(
+    (lo, hi - lo, f"before the fap_mask_type of group {g + 1}", f"fap_mask_type of group {g + 1}",
+     f"the FAP mask of group {g + 1}", 1 << np.arange(hi - lo - 1, -1, -1, dtype=np.int64))
+    for g, (lo, hi) in enumerate(zip(GROUP_BOUNDS[:-1], GROUP_BOUNDS[1:], strict=True)))
+
+
 def read_intra_fields(r: BitReader) -> tuple[int, np.ndarray, int]:
     """(fap_quant, the FAP mask, coding_type) of a plane header."""
     fap_quant = r.read(5, "fap_quant")
     mask = np.zeros(NUM_FAPS, dtype=bool)
-    for g in range(10):
-        lo, hi = GROUP_BOUNDS[g], GROUP_BOUNDS[g + 1]
-        r.marker(f"before the fap_mask_type of group {g + 1}")
-        kind = r.read(2, f"fap_mask_type of group {g + 1}")
+    for lo, n, marker_what, kind_what, mask_what, weights in _MASK_GROUPS:
+        r.marker(marker_what)
+        kind = r.read(2, kind_what)
         if kind in (1, 2):
-            bits = r.read(hi - lo, f"the FAP mask of group {g + 1}")
-            for k in range(hi - lo):
-                mask[lo + k] = (bits >> (hi - lo - 1 - k)) & 1
+            mask[lo:lo + n] = (r.read(n, mask_what) & weights) != 0
         elif kind == 3:
-            mask[lo:hi] = True
+            mask[lo:lo + n] = True
     r.bit("suggested_gender")
     return fap_quant, mask, r.bit("coding_type")
 
