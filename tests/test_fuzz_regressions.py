@@ -220,3 +220,33 @@ def test_a_number_with_a_dangling_exponent_is_refused_with_its_line(make, read, 
         function(data, "bad.xml")
     line = data[:data.index(token.encode())].count(b"\n") + 1
     assert info.value.path == "bad.xml" and info.value.line == line
+
+
+@pytest.mark.parametrize("text, line, index", [
+    (b"v 6\nf 0000000000331980303/1 0/1\n", 2, "0000000000331980303"),  # the long run's
+    (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\nf 3000000/1 1/1 2/1\n", 6, "3000000"),
+    (b"v 0 0 0\nv 1 0 0\nv 0 1 0\n  f 1 2 -4\n", 4, "-4"),
+    (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", 4, "0"),
+])
+def test_an_obj_face_naming_a_vertex_it_lacks_is_refused_before_trimesh(tmp_path, text, line,
+                                                                       index):
+    """mesh-obj, from the long run (mesh-obj--face-index-past-the-vertices-oom): trimesh
+    allocates by a face's largest vertex index when it has a texture slot: 331,980,303 took
+    24 GB before the process was killed, 3,000,000 took 0.6 GB and 17 s."""
+    from facecast.codec.mesh_files import MeshFileError, load_meshes
+
+    path = tmp_path / "bad.obj"
+    path.write_bytes(text)
+    with pytest.raises(MeshFileError, match=f"line {line}: a face names vertex {index}, "):
+        load_meshes(path)
+
+
+def test_an_obj_with_relative_and_slotted_indices_still_reads(tmp_path):
+    from facecast.codec.mesh_files import load_meshes
+
+    relative = tmp_path / "relative.obj"
+    relative.write_bytes(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf -1 -2 -3\n")
+    assert load_meshes(relative)[0].faces.tolist() == [[0, 1, 2], [3, 2, 1]]
+    slotted = tmp_path / "slotted.obj"
+    slotted.write_bytes(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/1 2/1/1 3/1/1\n")
+    assert load_meshes(slotted)[0].faces.tolist() == [[0, 1, 2]]

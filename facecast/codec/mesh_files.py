@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import io
 import os
+import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +23,42 @@ class MeshFileError(FacecastError):
     """A mesh file that cannot be read or used."""
 
 
+_OBJ_FACES = re.compile(rb"(?m)^[ \t]*f[ \t]([^\n#]*)")  # a face line's references
+_OBJ_SLOTS = re.compile(rb"/[-0-9]*")  # a reference's texture and normal numbers
+_OBJ_VERTEX_LINE = re.compile(rb"(?m)^[ \t]*v[ \t]")
+
+
+def check_obj_indices(data: bytes) -> None:
+    """Refuse an OBJ text whose faces name a vertex it does not have (index 0, or past its
+    ``v`` lines either way): trimesh allocates by the largest index (3,000,000 cost 0.6 GB)."""
+    text = _OBJ_SLOTS.sub(b"", b" ".join(_OBJ_FACES.findall(data)))
+    n_tokens = len(text.split())
+    if not n_tokens:
+        return
+    n_vertices = len(_OBJ_VERTEX_LINE.findall(data))
+    if not re.search(rb"[0-9]{19}", text):
+        try:
+            with warnings.catch_warnings():  # (np.fromstring: parsed in C, deprecated)
+                warnings.simplefilter("ignore", DeprecationWarning)
+                index = np.fromstring(text, dtype=np.int64, sep=" ")
+        except ValueError:
+            index = np.empty(0, np.int64)
+        if len(index) == n_tokens and ((index != 0) & (index <= n_vertices)
+                                       & (index >= -n_vertices)).all():
+            return
+    for number, line in enumerate(data.split(b"\n"), 1):  # the first bad one, to name it
+        found = _OBJ_FACES.match(line)
+        for token in found.group(1).split() if found else ():
+            position = token.split(b"/", 1)[0]
+            if not re.fullmatch(rb"-?[0-9]+", position):
+                continue  # not a number: trimesh's to refuse
+            if len(position) > 18 or not (-n_vertices <= int(position) <= n_vertices
+                                          and int(position) != 0):
+                raise MeshFileError(f"line {number}: a face names vertex "
+                                    f"{position.decode()[:24]}, and the file has {n_vertices} "
+                                    "vertices")
+
+
 def _load_scene(file: Path):
     """The trimesh scene of a file, with references confined to the file's folder."""
     import trimesh  # imported here: trimesh is slow to import
@@ -34,10 +73,16 @@ def _load_scene(file: Path):
     try:
         resolver = trimesh.resolvers.FilePathResolver(str(file), allow_anywhere=False)
         with open(file, "rb") as handle:
+            if suffix == ".obj":
+                data = handle.read()
+                check_obj_indices(data)
+                handle = io.BytesIO(data)
             scene = trimesh.load_scene(handle, file_type=suffix[1:], resolver=resolver,
                                        allow_remote=False, **kwargs)
     except OSError as exc:
         raise MeshFileError(f"cannot read it: {exc.strerror or exc}") from None
+    except MeshFileError:
+        raise
     except Exception as exc:  # noqa: BLE001 - any failure of a foreign parser is a bad file
         raise MeshFileError(f"trimesh cannot read it ({type(exc).__name__}: {exc})") from None
     return scene
