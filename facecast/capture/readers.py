@@ -234,6 +234,10 @@ def c3d_size_check(data: bytes, name: str) -> None:
         raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, its header describes "
                               f"{need}", name)
     _c3d_parameters_fit(data, (param - 1) * 512 + 4, order, name, frames)
+    if b"POINT" not in _c3d_groups(data, (param - 1) * 512 + 4, order):
+        # a C3D file's one required group; without it, a ROTATION group made ezc3d allocate
+        # 12.6 GB (bad_alloc after 86 s)
+        raise MarkerFileError("corrupt C3D file: it has no POINT group", name)
     used = _c3d_point_used(data, (param - 1) * 512 + 4, order)
     if used is not None and used > points:  # ezc3d reads POINT:USED points a frame, not the
         # header's: past the file it fails, or crashes (SIGSEGV) with other damage
@@ -241,6 +245,27 @@ def c3d_size_check(data: bytes, name: str) -> None:
         if len(data) < need:
             raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, POINT:USED {used} "
                                   f"points over {frames} frames describe {need}", name)
+
+
+def _c3d_groups(data: bytes, at: int, order: str) -> set[bytes]:
+    """The group names (upper case) of a parameter section already walked by
+    _c3d_parameters_fit."""
+    names = set()
+    end = len(data)
+    while at + 4 <= end:
+        length, group = (int(v) for v in np.frombuffer(data, np.int8, 2, at))
+        if length == 0:
+            break
+        link = at + 2 + abs(length)
+        if link + 2 > end:
+            break
+        if group < 0:
+            names.add(data[at + 2:link].upper())
+        offset = int(np.frombuffer(data, np.dtype(f"{order}i2"), 1, link)[0])
+        if offset <= 0:
+            break
+        at = link + offset
+    return names
 
 
 def _c3d_point_used(data: bytes, at: int, order: str) -> int | None:
