@@ -65,6 +65,7 @@ def test_a_number_cut_after_its_exponent_sign_is_refused_with_its_line():
     ("c3d--point-used-past-the-file-segv", "POINT:USED 82 points over 12 frames"),
     ("c3d--last-frame-before-first-oom", "last frame 12 is before its first 256"),
     ("c3d--rotation-without-a-point-group-oom", "it has no POINT group"),
+    ("c3d--point-frames-past-the-file-slow", "POINT:FRAMES 15628 frames describe 10253504"),
 ])
 def test_a_c3d_parameter_section_ezc3d_chokes_on_is_refused_before_it_reads_it(case, message):
     """Without the check ezc3d allocates gigabytes (the first two, 2.5 KB files), works for
@@ -78,8 +79,10 @@ def test_a_c3d_parameter_section_ezc3d_chokes_on_is_refused_before_it_reads_it(c
     past it: SIGSEGV), or allocates again (the tenth, found by CI's own 2 s run of the c3d
     harness: a header whose last frame, 12, is before its first, 256, without a POINT group:
     2.1 GB), or allocates again (the eleventh, from the long run: the POINT group renamed
-    EZC1D, with a ROTATION group: ezc3d's bad_alloc after 86 s and 12.6 GB); c3d_size_check
-    walks the parameter records first."""
+    EZC1D, with a ROTATION group: ezc3d's bad_alloc after 86 s and 12.6 GB) or works for
+    seconds (the twelfth, from the long run: POINT:FRAMES 15,628 of 82 points in 1.5 kB, which
+    ezc3d reads instead of the header's one frame: 3 s); c3d_size_check walks the parameter
+    records first."""
     from facecast.capture.readers import MarkerFileError, c3d_size_check
 
     _, data = _case(Path(__file__).parent / "fuzz_cases" / f"{case}.hex")

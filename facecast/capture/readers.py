@@ -238,13 +238,22 @@ def c3d_size_check(data: bytes, name: str) -> None:
         # a C3D file's one required group; without it, a ROTATION group made ezc3d allocate
         # 12.6 GB (bad_alloc after 86 s)
         raise MarkerFileError("corrupt C3D file: it has no POINT group", name)
-    used = _c3d_point_used(data, (param - 1) * 512 + 4, order)
+    counts = _c3d_point_counts(data, (param - 1) * 512 + 4, order)
+    used = counts.get(b"USED")
     if used is not None and used > points:  # ezc3d reads POINT:USED points a frame, not the
         # header's: past the file it fails, or crashes (SIGSEGV) with other damage
         need = (start - 1) * 512 + frames * (used * 4 + int(analog)) * word
         if len(data) < need:
             raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, POINT:USED {used} "
                                   f"points over {frames} frames describe {need}", name)
+    more = counts.get(b"FRAMES")
+    if more is not None and more > frames:  # ezc3d then reads POINT:FRAMES frames: 15,628
+        # of 82 points from 1.5 kB took 3 s
+        at = max(counts.get(b"DATA_START", start), start, 1)
+        need = (at - 1) * 512 + more * (max(used or 0, int(points)) * 4 + int(analog)) * word
+        if len(data) < need:
+            raise MarkerFileError(f"truncated C3D file: {len(data)} bytes, POINT:FRAMES {more} "
+                                  f"frames describe {need}", name)
 
 
 def _c3d_groups(data: bytes, at: int, order: str) -> set[bytes]:
@@ -268,29 +277,36 @@ def _c3d_groups(data: bytes, at: int, order: str) -> set[bytes]:
     return names
 
 
-def _c3d_point_used(data: bytes, at: int, order: str) -> int | None:
-    """The value of POINT:USED in a parameter section already walked by
-    _c3d_parameters_fit (None when there is none)."""
+def _c3d_point_counts(data: bytes, at: int, order: str) -> dict[bytes, int]:
+    """POINT:USED, POINT:FRAMES and POINT:DATA_START (those present, as one int16 or float)
+    in a parameter section already walked by _c3d_parameters_fit."""
     groups: dict[int, bytes] = {}
+    found: dict[bytes, int] = {}
     end = len(data)
     while at + 4 <= end:
         length, group = (int(v) for v in np.frombuffer(data, np.int8, 2, at))
         if length == 0:
-            return None
+            break
         link = at + 2 + abs(length)
         if link + 2 > end:
-            return None
+            break
         label = data[at + 2:link].upper()
         offset = int(np.frombuffer(data, np.dtype(f"{order}i2"), 1, link)[0])
         if group < 0:
             groups[-group] = label
-        elif groups.get(group) == b"POINT" and label == b"USED" and link + 8 <= end and \
-                data[link + 2] == 2 and data[link + 3] == 0:
-            return int(np.frombuffer(data, np.dtype(f"{order}u2"), 1, link + 4)[0])
+        elif groups.get(group) == b"POINT" and label in (b"USED", b"FRAMES", b"DATA_START") \
+                and label not in found and link + 8 <= end and data[link + 3] == 0:
+            kind = data[link + 2]
+            if kind == 2:
+                found[label] = int(np.frombuffer(data, np.dtype(f"{order}u2"), 1, link + 4)[0])
+            elif kind == 4:
+                value = float(np.frombuffer(data, np.dtype(f"{order}f4"), 1, link + 4)[0])
+                if math.isfinite(value) and 0 <= value < 2**31:
+                    found[label] = int(value)
         if offset <= 0:
-            return None
+            break
         at = link + offset
-    return None
+    return found
 
 
 #: parameters ezc3d reads as one number: with no value at all it crashes (SIGSEGV)
