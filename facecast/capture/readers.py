@@ -256,42 +256,36 @@ def c3d_size_check(data: bytes, name: str) -> None:
                                   f"frames describe {need}", name)
 
 
-def _c3d_groups(data: bytes, at: int, order: str) -> set[bytes]:
-    """The group names (upper case) of a parameter section already walked by
-    _c3d_parameters_fit."""
-    names = set()
+def _c3d_records(data: bytes, at: int, order: str):
+    """(group number, upper-case label, link offset) of each record of a parameter section
+    already walked by _c3d_parameters_fit (negative group numbers are groups)."""
     end = len(data)
     while at + 4 <= end:
         length, group = (int(v) for v in np.frombuffer(data, np.int8, 2, at))
         if length == 0:
-            break
+            return
         link = at + 2 + abs(length)
         if link + 2 > end:
-            break
-        if group < 0:
-            names.add(data[at + 2:link].upper())
+            return
+        yield group, data[at + 2:link].upper(), link
         offset = int(np.frombuffer(data, np.dtype(f"{order}i2"), 1, link)[0])
         if offset <= 0:
-            break
+            return
         at = link + offset
-    return names
+
+
+def _c3d_groups(data: bytes, at: int, order: str) -> set[bytes]:
+    """The group names (upper case) of a parameter section."""
+    return {label for group, label, _link in _c3d_records(data, at, order) if group < 0}
 
 
 def _c3d_point_counts(data: bytes, at: int, order: str) -> dict[bytes, int]:
     """POINT:USED, POINT:FRAMES and POINT:DATA_START (those present, as one int16 or float)
-    in a parameter section already walked by _c3d_parameters_fit."""
+    of a parameter section."""
     groups: dict[int, bytes] = {}
     found: dict[bytes, int] = {}
     end = len(data)
-    while at + 4 <= end:
-        length, group = (int(v) for v in np.frombuffer(data, np.int8, 2, at))
-        if length == 0:
-            break
-        link = at + 2 + abs(length)
-        if link + 2 > end:
-            break
-        label = data[at + 2:link].upper()
-        offset = int(np.frombuffer(data, np.dtype(f"{order}i2"), 1, link)[0])
+    for group, label, link in _c3d_records(data, at, order):
         if group < 0:
             groups[-group] = label
         elif groups.get(group) == b"POINT" and label in (b"USED", b"FRAMES", b"DATA_START") \
@@ -303,9 +297,6 @@ def _c3d_point_counts(data: bytes, at: int, order: str) -> dict[bytes, int]:
                 value = float(np.frombuffer(data, np.dtype(f"{order}f4"), 1, link + 4)[0])
                 if math.isfinite(value) and 0 <= value < 2**31:
                     found[label] = int(value)
-        if offset <= 0:
-            break
-        at = link + offset
     return found
 
 
