@@ -94,17 +94,40 @@ def run():
         changer = iter_live(url.replace("/live/", "/items/"), "pc")
         changer2 = iter_live(url, "pc")  # changes at the same frame: shares the bridge
         got: dict = {}
+        errors: dict = {}
 
-        def read(key, sub, change_after=None):
+        change = {"frame": None}  # the changers change context once sent this frame
+
+        def read(key, sub, changes=False):
             got[key] = []
-            for seg in sub:
-                got[key].append(seg)
-                if change_after is not None and len(got[key]) == change_after:
-                    sub.change_context("thin-link")
+            try:
+                for seg in sub:
+                    got[key].append(seg)
+                    at = change["frame"]
+                    if changes and at is not None and seg.first_frame + seg.frames >= at:
+                        sub.change_context("thin-link")
+                        changes = False
+            except Exception as exc:  # noqa: BLE001 - reported by the fixture
+                errors[key] = repr(exc)
+
+        def in_loop(fn, *args):  # the hub is read in the server's loop, where it changes
+            async def call():
+                return fn(*args)
+            return asyncio.run_coroutine_threadsafe(call(), loop).result(10)
+
+        def stats() -> dict:
+            return in_loop(live.hub_stats, app)
+
+        def wait_for(what: str, ready) -> None:
+            for _ in range(400):  # 20 s: within the subscribers' 30 s read timeout
+                if ready(stats()):
+                    return
+                time.sleep(0.05)
+            raise AssertionError(f"the hub did not reach {what}: {stats()}")
 
         threads = [threading.Thread(target=read, args=(p, s)) for p, s in subs.items()]
-        threads.append(threading.Thread(target=read, args=("changer", changer, 3)))
-        threads.append(threading.Thread(target=read, args=("changer2", changer2, 3)))
+        threads.append(threading.Thread(target=read, args=("changer", changer, True)))
+        threads.append(threading.Thread(target=read, args=("changer2", changer2, True)))
         source_done = asyncio.Event()
 
         async def slow_reader():  # in process: stops reading until the source has ended
@@ -126,17 +149,19 @@ def run():
                 with urllib.request.urlopen(f"http://127.0.0.1:{port}/items") as r:
                     out["listing"] = json.loads(r.read())
                 out["live_items"] = live.live_items(app)
-            if k == 50:  # the thin link's track of 50-frame segments starts here ...
-                for _ in range(600):
-                    if live.hub_stats(app)["longest_track"] >= 50:
-                        break
-                    time.sleep(0.05)
-            if k == 60:  # ... and the change (measured on 50 frames kept) is decided by now:
-                # the changer moves into that track mid-segment
-                for _ in range(600):
-                    if live.hub_stats(app)["context_changes"]:
-                        break
-                    time.sleep(0.05)
+            if k == 50:  # every subscriber is decided by now: the thin link on a track of
+                # longer segments (50 frames are kept, as much as the ladder's longest it
+                # may need here); which one depends on the frames measured, so on timing
+                wait_for("every subscriber decided", lambda st: st["undecided"] == 0)
+                tracks = out["tracks_before"] = in_loop(live.live_tracks, app, "demo")
+                n = max(tracks)
+                # the changers change once sent a frame a quarter into one of its segments:
+                # they move in mid-segment and must get the rest of it (a bridge)
+                change["frame"] = next((c for c in range(52, 72, 2)
+                                        if n // 4 <= (c - tracks[n]) % n <= n // 2), 56)
+            if k == 75:  # the changes (measured on the frames kept) are decided by now
+                wait_for("the context changes decided", lambda st: st["context_changes"] >= 2)
+                out["tracks"] = in_loop(live.live_tracks, app, "demo")
             time.sleep(max(0.0, start + k / FPS - time.perf_counter()))
             publisher.send(seq.values[k], seq.mask[k], k, seq.visemes[k], seq.expressions[k])
         publisher.close()
@@ -145,7 +170,8 @@ def run():
         loop.call_soon_threadsafe(source_done.set)
         out["slow"] = slow.result(60)
         out["after"] = live.live_items(app)
-        out["stats"] = live.hub_stats(app)
+        out["stats"] = stats()
+        out["errors"] = errors
         watchers = {**subs, "changer": changer, "changer2": changer2, "late": late}
         out["skipped"] = {k: s.skipped for k, s in watchers.items()}
         out["alive"] = [t.is_alive() for t in threads]
@@ -155,6 +181,7 @@ def run():
 
 def test_three_devices_each_get_the_source_reduced_to_their_decision(run):
     seq = run["seq"]
+    assert not run["errors"]  # no subscriber's reading ended in an error
     decisions = {}
     for profile in ("pc", "phone-svg", "thin-link"):
         segs = run[profile]
@@ -212,13 +239,22 @@ def test_a_context_change_applies_from_the_next_segment(run, who):
 def test_subscribers_moving_in_mid_segment_at_one_frame_share_one_bridge(run):
     """The changers' first segments on the new track that are not the track's own are
     bridges: one per frame they start at, however many subscribers moved in there."""
-    own = {s.first_frame for s in run["thin-link"]}
-    starts = set()
+    from facecast.codec.fba.scalable import Header
+
+    starts, lengths = set(), set()
     for who in ("changer", "changer2"):
         moved = [s for s in run[who] if s.decision != run["pc"][0].decision]
-        if moved and moved[0].first_frame not in own:
+        n = Header.parse(moved[-1].data).segment_frames * round(FPS / moved[-1].fps)
+        lengths.add(n)
+        if (moved[0].first_frame - run["tracks"][n]) % n:  # not at one of the track's starts
             starts.add(moved[0].first_frame)
     assert run["stats"]["bridges"] == len(starts)
+    # they changed a quarter into a segment of the thin link's track: moving into a track that
+    # was open then (not one they opened), of 16 frames or more, which leaves room for the
+    # decision's time, both moved in mid-segment
+    (n,) = lengths
+    if n >= 16 and run["tracks"][n] == run["tracks_before"].get(n):
+        assert len(starts) == 1, (run["tracks"], [(s.first_frame, s.frames) for s in moved])
 
 
 def test_a_reader_that_stops_skips_segments_and_stalls_no_one(run):

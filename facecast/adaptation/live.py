@@ -56,7 +56,8 @@ if TYPE_CHECKING:
 __all__ = ["AQOS_SEGMENTS", "DEFAULT_SEGMENT_FRAMES", "QUEUE_SEGMENTS", "BytePlan", "LiveError",
            "LiveSegment", "LiveSource", "UnknownLiveItem", "derive_plan", "engine_cut",
            "find_live_items", "frame_bytes", "frame_from_bytes", "hub_stats", "install",
-           "live_aqos", "live_items", "plan_key", "publish", "share", "subscribe", "warm_up"]
+           "live_aqos", "live_items", "live_tracks", "plan_key", "publish", "share", "subscribe",
+           "warm_up"]
 
 log = logging.getLogger("facecast.live")
 
@@ -74,6 +75,8 @@ QUEUE_SEGMENTS = 8
 WAIT_SEGMENTS = 256
 #: Recent segments whose cuts are kept (for subscribers behind the source).
 KEEP_SEGMENTS = QUEUE_SEGMENTS + 4
+#: Segments an item keeps after dispatching them, for a subscriber moving in after them.
+RECENT_SEGMENTS = 4
 #: The longest run of missing frame numbers filled with empty frames (more is an error).
 MAX_GAP_SECONDS = 60.0
 #: Frame number meaning "the next one" in a frame message.
@@ -381,6 +384,8 @@ class _Subscriber:
         self.sending = False  # its sender holds a segment (from ``next`` to its send)
         self.transport = None  # its socket's, once the dispatcher may write to it directly
         self.last_frame = -1  # the last frame it was sent
+        self.moving: tuple[_Item, _Decision] | None = None  # a track to move to once sent
+        # the frame before its start, and the decision there
         self.ended = False
 
     def put(self, seg: _Segment) -> None:
@@ -399,21 +404,50 @@ class _Subscriber:
         self.wake.set()
 
     def decided(self, track: _Item, decision: _Decision) -> None:
-        """Apply a decision from the next segment on, moving to its track if it is another:
-        the new track's segments start after the last frame sent (an overlapping one is
-        skipped)."""
+        """Apply a decision from the next segment on, moving to its track if it is another.
+        A track that starts after the frame following the last one sent is moved to once
+        that frame is sent (until then this item's segments come, at the decision held); the
+        new track's segments start after the last frame sent (an overlapping one is skipped,
+        one going past it is sent from there)."""
+        self.moving = None
         if track is not self.item:
             if self.ended or track.ended:  # the item has ended: what is queued is sent, by
                 if self.decision is not None:  # the decision it had, if it had one
                     return
+            elif self.sent and track.start_frame > self.last_frame + 1:
+                self.moving = (track, decision)  # no frame lost before the track's start
+                return
             else:
-                self.item.subscribers.discard(self)
-                if self.sent:  # (before its first decision, it had not joined yet)
-                    self.skipped += len(self.queue)
-                self.queue.clear()
-                self.item = track
-                track.subscribers.add(self)
+                self._move(track)
         self.decision = decision
+
+    def _move(self, track: _Item) -> None:
+        """Leave this item for a track: what the track dispatched lately going past the last
+        frame sent is queued; a queued segment of this item is skipped if the track cannot
+        give its first frame."""
+        self.item.subscribers.discard(self)
+        picked = [seg for seg in track.recent if self.sent
+                  and seg.first_frame + seg.frames - 1 > self.last_frame]
+        available = picked[0].first_frame if picked else track.dispatched
+        if self.sent:  # (before its first decision, it had not joined yet)
+            self.skipped += sum(seg.first_frame < available for seg in self.queue)
+        self.queue.clear()
+        self.queue.extend(picked)
+        if picked:
+            self.wake.set()
+        self.item = track
+        track.subscribers.add(self)
+
+    def was_sent(self, seg: _Segment) -> None:
+        """Note a segment sent; a move waiting for its frame is made."""
+        self.sent += 1
+        self.last_frame = seg.first_frame + seg.frames - 1
+        if self.moving is not None and self.last_frame + 1 >= self.moving[0].start_frame:
+            track, decision = self.moving
+            self.moving = None
+            if not track.ended:
+                self._move(track)
+                self.decision = decision
 
     def overlaps(self, seg: _Segment) -> bool:
         """Whether a segment holds no frame after the last frame sent (after a track change);
@@ -450,8 +484,7 @@ class _Subscriber:
         changed = decision is not self.sent_decision
         transport.write(self.item.wire(seg, decision, *cut, changed, self.skipped))
         self.sent_decision = decision
-        self.sent += 1
-        self.last_frame = seg.first_frame + seg.frames - 1
+        self.was_sent(seg)
         return True
 
     async def next(self) -> _Segment | None:
@@ -479,6 +512,7 @@ class _Item:
         self.queue_bound = max(QUEUE_SEGMENTS, math.ceil(fps / segment_frames))
         self.pending: list = []
         self.next_frame = 0
+        self.start_frame = 0  # a track's first frame
         self.first_frame = 0
         self.segments = 0
         self.measuring = 0
@@ -497,6 +531,8 @@ class _Item:
         self.decisions: dict[tuple, asyncio.Future] = {}  # (context, AQoS measured) -> decision
         self.tracks: dict[int, _Item] = {}  # segment length -> a track of longer segments
         self.history: deque = deque(maxlen=HISTORY_FRAMES)  # the last frames (no track's)
+        self.recent: deque[_Segment] = deque(maxlen=RECENT_SEGMENTS)  # the last dispatched
+        self.dispatched = 0  # the first frame after the segments dispatched
         self.history_grew = asyncio.Event()
         self.seeded = asyncio.Event()  # a track's AQoS measured on the frames kept
         self.seeded.set()
@@ -579,6 +615,8 @@ class _Item:
                     self.measured.set()
                 self.encoded += 1
                 self.bytes += len(seg.data)
+                self.recent.append(seg)
+                self.dispatched = seg.first_frame + seg.frames
                 for sub in list(self.subscribers):
                     if not sub.send_now(seg):
                         sub.put(seg)
@@ -623,6 +661,7 @@ class _Item:
             return found
         track = _Item(self.hub, self.name, self.fps, n, self.fap_quant, parent=self)
         track.next_frame = self.next_frame + self.next_frame % 2  # even, as a segment's
+        track.start_frame = track.dispatched = track.next_frame
         track.seeded.clear()
         self.tracks[n] = track
         frames = list(self.history)
@@ -855,14 +894,22 @@ def live_items(app: web.Application) -> list[str]:
     return sorted(name for name, item in _hub(app).items.items() if not item.ended)
 
 
+def live_tracks(app: web.Application, name: str) -> dict[int, int]:
+    """A live item's tracks of longer segments: segment length -> the frame the track starts
+    at (call it in the server's event loop); UnknownLiveItem for an unknown item."""
+    return {n: t.start_frame for n, t in sorted(_hub(app).item(name).tracks.items())}
+
+
 def hub_stats(app: web.Application) -> dict[str, int]:
     """Counters of the live hub: items, their tracks of longer segments (and the longest's
-    segment length), subscribers, segments encoded, cuts made, bridges encoded."""
+    segment length), subscribers (and those not decided yet), segments encoded, cuts made,
+    bridges encoded (call it in the server's event loop)."""
     hub = _hub(app)
     tracks = [t for i in hub.items.values() for t in (i, *i.tracks.values())]
     return {"items": len(hub.items), "tracks": len(tracks) - len(hub.items),
             "longest_track": max((n for i in hub.items.values() for n in i.tracks), default=0),
             "subscribers": sum(len(t.subscribers) for t in tracks),
+            "undecided": sum(s.decision is None for t in tracks for s in t.subscribers),
             "segments": sum(t.encoded for t in tracks),
             "cuts": sum(len(t.cuts) for t in tracks),
             "engine_cuts": hub.engine_cuts, "context_changes": hub.context_changes,
@@ -919,8 +966,7 @@ async def _segments(sub: _Subscriber) -> AsyncIterator[tuple]:
             seg, (data, fps, frames) = await sub.item.bridge(seg, start, decision)
         changed = decision is not sub.sent_decision
         sub.sent_decision = decision
-        sub.sent += 1
-        sub.last_frame = seg.first_frame + seg.frames - 1
+        sub.was_sent(seg)
         sub.busy = True
         yield seg, decision, data, fps, frames, changed
         sub.busy = sub.sending = False
