@@ -7,11 +7,15 @@ libFuzzer output in DIR/TARGET/logs/, and appends one entry per chunk to DIR/TAR
 (start and end time, executions, seconds, cov/ft at the end, peak RSS, findings). A rerun
 resumes from the kept corpus until the ledger's executions reach the total. A chunk stopped by
 SIGTERM or SIGINT is recorded too, with the executions libFuzzer had reported by then.
+Several processes may run one target's campaign at once (libFuzzer's workers sharing one
+corpus): each chunk takes its log's number and appends its entry under the folder's lock.
 ``python -m fuzz.report --campaign DIR`` prints the cumulative table.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import os
 import re
@@ -47,6 +51,38 @@ def write_ledger(folder: Path, ledger: dict) -> None:
     tmp = folder / f".{LEDGER}.{os.getpid()}.tmp"
     tmp.write_text(json.dumps(ledger, indent=1) + "\n")
     os.replace(tmp, folder / LEDGER)
+
+
+@contextlib.contextmanager
+def locked(folder: Path):
+    """The target folder's lock, held by one campaign process at a time."""
+    with open(folder / ".lock", "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def next_log(folder: Path) -> tuple[int, Path]:
+    """A new chunk's number and its log, created (the next free number in the folder)."""
+    with locked(folder):
+        taken = [int(m.group(1)) for f in os.listdir(folder / "logs")
+                 if (m := re.fullmatch(r"chunk-(\d+)\.log", f))]
+        number = max(taken, default=0) + 1
+        log = folder / "logs" / f"chunk-{number:04d}.log"
+        log.touch(exist_ok=False)
+        return number, log
+
+
+def append_chunk(folder: Path, entry: dict) -> dict:
+    """Add a chunk's entry to the ledger as it is now (another process may have added one
+    since this one read it); the ledger written."""
+    with locked(folder):
+        ledger = read_ledger(folder)
+        ledger["chunks"].append(entry)
+        write_ledger(folder, ledger)
+        return ledger
 
 
 def executions(ledger: dict) -> int:
@@ -108,8 +144,7 @@ def run_campaign(name: str, args, child_args: list[str]) -> int:
         runs = args.total_runs - done
         if args.chunk_runs > 0:
             runs = min(runs, args.chunk_runs)
-        number = len(ledger["chunks"]) + 1
-        log = folder / "logs" / f"chunk-{number:04d}.log"
+        number, log = next_log(folder)
         before = set(os.listdir(folder / "artifacts"))
         cmd = [sys.executable, "-m", "fuzz", name, "--runs", str(runs), "--seconds",
                str(args.chunk_seconds), "--corpus", str(folder / "corpus"), "--artifacts",
@@ -151,8 +186,7 @@ def run_campaign(name: str, args, child_args: list[str]) -> int:
                  "peak_rss_mb": result.peak_rss_mb,
                  "status": "stopped" if stopped else result.status, "findings": findings,
                  "log": str(log.relative_to(root))}
-        ledger["chunks"].append(entry)
-        write_ledger(folder, ledger)
+        ledger = append_chunk(folder, entry)
         total = executions(ledger)
         print(f"{name} chunk {number}: {entry['executions']:,} execs in {entry['seconds']} s "
               f"(cov {entry['cov']}, ft {entry['ft']}); {total:,} of {args.total_runs:,}; "

@@ -16,7 +16,14 @@ import pytest
 
 pytest.importorskip("atheris", reason="atheris (the fuzzer) is not installed")
 
-from fuzz.campaign import executions, open_findings, progress, read_ledger  # noqa: E402
+from fuzz.campaign import (  # noqa: E402
+    append_chunk,
+    executions,
+    next_log,
+    open_findings,
+    progress,
+    read_ledger,
+)
 from fuzz.report import campaign_rows  # noqa: E402
 from fuzz.report import main as report_main
 
@@ -125,3 +132,34 @@ def test_a_stopped_chunk_is_counted_with_what_it_ran(tmp_path):
     chunk = read_ledger(tmp_path / "trc")["chunks"][-1]
     assert chunk["status"] == "stopped" and chunk["executions"] > 1000
     assert chunk["findings"] == []
+
+
+_APPENDER = """
+import sys
+from pathlib import Path
+from fuzz.campaign import append_chunk, next_log
+folder = Path(sys.argv[1])
+for _ in range(40):
+    number, _log = next_log(folder)
+    append_chunk(folder, {"chunk": number, "executions": 1, "findings": []})
+"""
+
+
+def test_processes_sharing_a_target_keep_every_chunk_and_log(tmp_path):
+    """Two campaign processes on one target (libFuzzer's workers on one corpus): each chunk gets
+    its own log number and its ledger entry, none overwritten by the other's."""
+    folder = tmp_path / "trc"
+    (folder / "logs").mkdir(parents=True)
+    procs = [subprocess.Popen([sys.executable, "-c", _APPENDER, str(folder)], cwd=ROOT)
+             for _ in range(2)]
+    assert [p.wait(120) for p in procs] == [0, 0]
+    ledger = read_ledger(folder)
+    assert executions(ledger) == 80
+    assert sorted(c["chunk"] for c in ledger["chunks"]) == list(range(1, 81))
+    assert len(list((folder / "logs").glob("chunk-*.log"))) == 80
+    # an entry is added to the ledger as it is at that moment, not as its chunk found it
+    stale = read_ledger(folder)
+    number, log = next_log(folder)
+    assert number == 81 and log.exists()
+    append_chunk(folder, {"chunk": number, "executions": 5, "findings": []})
+    assert executions(read_ledger(folder)) == executions(stale) + 5
