@@ -109,7 +109,9 @@ class SurfaceIndex:
         (k,) and barycentric weights (k, 3)."""
         points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
         reach, near = self._near(points, candidates)
-        dist, tri, bary = _nearest_point(points, self.tri, near)
+        m = near.shape[1]  # every point's m candidates: an even ragged list
+        dist, tri, bary = _ragged_point(points, self.tri, near.ravel(),
+                                        np.arange(0, near.size + 1, m))
         if exact and near.shape[1] < self.tree.n:
             open_, flat, ptr = self._in_reach(points, reach, dist)
             if len(open_):
@@ -300,26 +302,6 @@ def _triangle_closest(px, py, pz, t):  # pragma: no cover
     qy = u * t[0, 1] + v * t[1, 1] + w * t[2, 1]
     qz = u * t[0, 2] + v * t[1, 2] + w * t[2, 2]
     return (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2, u, v, w
-
-
-@njit(cache=True, nogil=True)
-def _nearest_point(points, tri, near):  # pragma: no cover
-    """Nearest point of each point's candidate triangles: distance, triangle, weights."""
-    k = points.shape[0]
-    dist = np.empty(k)
-    which = np.empty(k, np.int64)
-    bary = np.empty((k, 3))
-    for i in range(k):
-        best = np.inf
-        for j in range(near.shape[1]):
-            f = near[i, j]
-            d, u, v, w = _triangle_closest(points[i, 0], points[i, 1], points[i, 2], tri[f])
-            if d < best:
-                best = d
-                which[i] = f
-                bary[i, 0], bary[i, 1], bary[i, 2] = u, v, w
-        dist[i] = np.sqrt(best)
-    return dist, which, bary
 
 
 @njit(cache=True, nogil=True)
