@@ -249,14 +249,15 @@ def test_subscribers_moving_in_mid_segment_at_one_frame_share_one_bridge(run):
         moved = [s for s in run[who] if s.decision != run["pc"][0].decision]
         n = Header.parse(moved[-1].data).segment_frames * round(FPS / moved[-1].fps)
         lengths.add(n)
-        if (moved[0].first_frame - run["tracks"][n]) % n:  # not at one of the track's starts
+        begins = run["tracks"].get(n, moved[0].first_frame)  # (opened after frame 75: by them)
+        if (moved[0].first_frame - begins) % n:  # not at one of the track's segment starts
             starts.add(moved[0].first_frame)
     assert run["stats"]["bridges"] == len(starts)
     # they changed a quarter into a segment of the thin link's track: moving into a track that
     # was open then (not one they opened), of 16 frames or more, which leaves room for the
     # decision's time, both moved in mid-segment
     (n,) = lengths
-    if n >= 16 and run["tracks"][n] == run["tracks_before"].get(n):
+    if n >= 16 and run["tracks"].get(n) == run["tracks_before"].get(n, -1):
         assert len(starts) == 1, (run["tracks"], [(s.first_frame, s.frames) for s in moved])
 
 
